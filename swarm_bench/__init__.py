@@ -1,0 +1,27 @@
+"""swarm-bench: cooperative multi-agent RL under local observation and communication.
+
+    import swarm_bench
+    env = swarm_bench.make("catmouse-grid")          # latest version
+    env = swarm_bench.make("catmouse-continuous-v0", n_cats=4)
+    swarm_bench.list_tasks()
+
+Importing the package is cheap: task modules (and JAX/MuJoCo) load on ``make``. It also
+registers every task with Gymnasium (``swarm_bench/CatMouseGrid-v0`` ...), which only
+records entry points.
+"""
+
+from swarm_bench.registry import list_tasks, make, task_ids
+
+__version__ = "0.1.0"
+__all__ = ["make", "list_tasks", "task_ids", "__version__"]
+
+
+def _register_gymnasium() -> None:
+    try:
+        from swarm_bench.gymnasium import register_all
+    except ImportError:  # gymnasium adapter not available
+        return
+    register_all()
+
+
+_register_gymnasium()

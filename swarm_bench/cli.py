@@ -1,0 +1,51 @@
+"""The ``swarm-bench`` command line: ``list``, ``bench``, ``train``, ``eval``.
+
+Sub-commands live in their own modules, each exposing ``add_arguments(parser)`` and
+``run(args) -> int``; they are imported only when used so ``swarm-bench list`` starts
+fast.
+"""
+
+from __future__ import annotations
+
+import argparse
+import importlib
+import sys
+
+_COMMANDS = {
+    "list": ("swarm_bench.cli_list", "list registered tasks"),
+    "bench": ("swarm_bench.bench", "measure env-steps/s of a task per batch size"),
+    "train": ("swarm_bench.train_cli", "train a baseline on a task"),
+    "eval": ("swarm_bench.eval_cli", "evaluate a run directory or a scripted policy"),
+}
+
+
+def build_parser() -> argparse.ArgumentParser:
+    """The top-level parser with one sub-parser per command."""
+    parser = argparse.ArgumentParser(
+        prog="swarm-bench",
+        description="Cooperative multi-agent RL under local observation and communication.",
+    )
+    sub = parser.add_subparsers(dest="command", metavar="COMMAND")
+    for name, (module, help_text) in _COMMANDS.items():
+        p = sub.add_parser(name, help=help_text, description=help_text)
+        importlib.import_module(module).add_arguments(p)
+        p.set_defaults(_module=module)
+    return parser
+
+
+def main(argv: list[str] | None = None) -> int:
+    """Entry point of the ``swarm-bench`` console script; returns the exit status."""
+    parser = build_parser()
+    args = parser.parse_args(argv)
+    if not getattr(args, "command", None):
+        parser.print_help()
+        return 2
+    try:
+        return int(importlib.import_module(args._module).run(args) or 0)
+    except ValueError as exc:  # bad user input: one clear line, no traceback
+        print(f"swarm-bench {args.command}: error: {exc}", file=sys.stderr)
+        return 2
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,129 @@
+"""Locality of observation and communication (Definition 1 of the paper).
+
+One module, shared by every task: who sees whom, who talks to whom, and the partition
+C_t of agents into connected components of the communication graph. Everything has
+static shapes and works inside ``jit``/``vmap``.
+
+Distances: ``"chebyshev"`` (grid tasks: the (2r+1)x(2r+1) window) and ``"euclidean"``
+(continuous tasks: a disc). An entity at exactly the radius is inside (``<=``).
+A radius of ``-1`` (any negative value) means "nobody": no observation of others, no
+communication; the paper's experiments use ``-1`` to switch communication off.
+Communication is computed from positions and the communication radius only, independent
+of observation (the original code let agents talk only to agents they also observed).
+"""
+
+from __future__ import annotations
+
+import math
+
+import jax
+import jax.numpy as jnp
+
+METRICS = ("chebyshev", "euclidean")
+
+
+def pairwise_distance(a: jax.Array, b: jax.Array, metric: str) -> jax.Array:
+    """Distances between every row of ``a`` ``[n, d]`` and every row of ``b`` ``[m, d]``.
+
+    Returns ``[n, m]`` float32 (Chebyshev: max over axes of |a - b|; Euclidean: L2),
+    in the units of the positions (cells or metres).
+    """
+    if metric not in METRICS:
+        raise ValueError(f"unknown metric {metric!r}; choose one of {METRICS}")
+    diff = a[:, None, :].astype(jnp.float32) - b[None, :, :].astype(jnp.float32)
+    if metric == "chebyshev":
+        return jnp.max(jnp.abs(diff), axis=-1)
+    # sqrt of a sum of squares; exact zeros on the diagonal are fine (no gradient use).
+    return jnp.sqrt(jnp.sum(diff * diff, axis=-1))
+
+
+def within_radius(a: jax.Array, b: jax.Array, radius: float | jax.Array, metric: str) -> jax.Array:
+    """``[n, m]`` bool: row i of ``a`` is within ``radius`` of row j of ``b``.
+
+    A negative radius gives all False. Per entity: each pair is decided on its own.
+    """
+    radius = jnp.asarray(radius, jnp.float32)
+    d = pairwise_distance(a, b, metric)
+    return jnp.logical_and(radius >= 0, d <= radius)
+
+
+def observation_mask(
+    observer_pos: jax.Array,
+    target_pos: jax.Array,
+    radius: float | jax.Array,
+    metric: str,
+    target_active: jax.Array | None = None,
+) -> jax.Array:
+    """Which targets each observer sees: ``[n_observers, n_targets]`` bool.
+
+    ``target_active`` (``[n_targets]`` bool, optional) removes inactive targets
+    (e.g. caught mice) from every view.
+    """
+    mask = within_radius(observer_pos, target_pos, radius, metric)
+    if target_active is not None:
+        mask = jnp.logical_and(mask, target_active[None, :])
+    return mask
+
+
+def communication_graph(pos: jax.Array, radius: float | jax.Array, metric: str) -> jax.Array:
+    """Communication adjacency ``[n, n]`` bool from agent positions ``[n, d]``.
+
+    Symmetric, no self loops; ``radius < 0`` gives an empty graph.
+    """
+    n = pos.shape[0]
+    adj = within_radius(pos, pos, radius, metric)
+    return jnp.logical_and(adj, ~jnp.eye(n, dtype=bool))
+
+
+def reachability(adj: jax.Array) -> jax.Array:
+    """Transitive closure of ``adj`` ``[n, n]`` including self: ``[n, n]`` bool.
+
+    Repeated squaring of (A + I): ceil(log2 n) boolean matrix products, so the cost is
+    O(n^3 log n) flops but only a handful of fused, parallel ops (fast on accelerators).
+    """
+    n = adj.shape[-1]
+    r = jnp.logical_or(adj, jnp.eye(n, dtype=bool))
+    for _ in range(max(1, math.ceil(math.log2(max(n, 2))))):
+        # A float matmul is the fastest boolean product on every backend.
+        rf = r.astype(jnp.float32)
+        r = (rf @ rf) > 0.5
+    return r
+
+
+def connected_components(adj: jax.Array) -> jax.Array:
+    """Component labels ``[n]`` int32 of the undirected graph ``adj`` ``[n, n]``.
+
+    The label of an agent is the smallest agent index in its component, so labels are
+    canonical (two partitions are equal iff their label arrays are equal).
+    """
+    return jnp.argmax(reachability(adj), axis=-1).astype(jnp.int32)
+
+
+def connected_components_propagation(adj: jax.Array) -> jax.Array:
+    """Same partition as :func:`connected_components`, by min-label propagation.
+
+    Each round every agent takes the minimum label among itself and its neighbours;
+    ``n - 1`` rounds always suffice (a path has at most n - 1 edges). O(n^2) per round,
+    cheaper than repeated squaring for large n on the CPU. Kept as an independent
+    implementation to cross-check the default one in tests.
+    """
+    n = adj.shape[-1]
+    labels = jnp.arange(n, dtype=jnp.int32)
+    big = jnp.int32(n)
+
+    def body(_, lab):
+        neigh = jnp.where(adj, lab[None, :], big)
+        return jnp.minimum(lab, jnp.min(neigh, axis=-1))
+
+    return jax.lax.fori_loop(0, max(n - 1, 0), body, labels)
+
+
+def same_component(components: jax.Array) -> jax.Array:
+    """``[n, n]`` bool: agents i and j share a component (includes i == j)."""
+    return components[:, None] == components[None, :]
+
+
+def locality_info(pos: jax.Array, comm_radius: float | jax.Array, metric: str) -> dict[str, jax.Array]:
+    """The ``comm`` and ``components`` entries every task puts in ``Timestep.info``."""
+    comm = communication_graph(pos, comm_radius, metric)
+    return {"comm": comm, "components": connected_components(comm)}
