@@ -84,10 +84,10 @@ class AutoReset(_Delegate):
         ep_len = state.episode_length + 1
         done = ts.done
         final_gs = self.env.global_state(inner)
-        # The reset key comes from the inner state's own key stream (``key`` field), so
-        # the whole run stays a pure function of the initial key.
-        reset_key = jax.random.fold_in(inner.key, 0x5EED)
-        new_inner, new_ts = self.env.reset(reset_key)
+        # The reset key is the inner state's fresh key: a finished episode never uses
+        # it again, so the new episode gets unused randomness and the whole run stays a
+        # pure function of the initial key.
+        new_inner, new_ts = self.env.reset(inner.key)
         pick = lambda a, b: jax.tree.map(lambda x, y: jnp.where(done, x, y), a, b)
         next_inner = pick(new_inner, inner)
         out_obs = jnp.where(done, new_ts.obs, ts.obs)
