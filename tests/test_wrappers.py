@@ -14,10 +14,10 @@ def test_autoreset_keeps_final_obs_and_starts_new_episode():
     state, ts = env.reset(jax.random.key(0))
     stay = jnp.zeros(2, jnp.int32)
     inner = env.env
-    for t in range(3):
+    for _ in range(3):
         prev_inner = state.inner
         state, ts = env.step(state, stay)
-    # The third step truncates (no catch with cats standing still far apart is likely; check).
+    # The third step ends the episode (by truncation, or by a catch if a mouse wandered in).
     assert bool(ts.truncated) or bool(ts.terminated)
     raw_state, raw_ts = inner.step(prev_inner, stay)
     np.testing.assert_array_equal(ts.info["final_obs"], raw_ts.obs)
@@ -25,7 +25,7 @@ def test_autoreset_keeps_final_obs_and_starts_new_episode():
     assert int(state.inner.t) == 0  # a new episode started
     assert not np.array_equal(ts.obs, raw_ts.obs)
     assert int(ts.info["episode_length"]) == 3
-    np.testing.assert_allclose(ts.info["episode_return"], raw_ts.reward * 0 + np.asarray(state.last_return))
+    np.testing.assert_allclose(ts.info["episode_return"], state.last_return)
     assert float(state.episode_return.sum()) == 0.0
 
 
