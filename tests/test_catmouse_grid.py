@@ -153,6 +153,15 @@ def test_reset_places_entities_on_distinct_cells():
     assert all(len(set(row)) == 16 for row in flat)
 
 
+def test_first_slot_of_reset_is_uniform_over_cells():
+    # Floyd's algorithm alone would bias early slots (cats) to low cell indices.
+    env = swarm_bench.make("catmouse-grid", n_cats=1, n_mice=6, grid_size=4)
+    states, _ = jax.jit(jax.vmap(env.reset))(jax.random.split(jax.random.key(1), 8000))
+    flat = np.asarray(states.cat_pos[:, 0, 0] * 4 + states.cat_pos[:, 0, 1])
+    counts = np.bincount(flat, minlength=16)
+    assert counts.min() > 0.8 * 500 and counts.max() < 1.2 * 500
+
+
 def test_bad_actions_are_rejected_with_a_clear_message():
     env = swarm_bench.make("catmouse-grid")
     state, _ = env.reset(jax.random.key(0))

@@ -76,10 +76,9 @@ class BeliefEnv(Env):
             caught (default 0: catches are learnt from sightings and absence only).
         agent_moves / target_moves: grid tasks: moves of the random-walk kernel (1, 5 or
             9). Defaults: ``env.action_space.n`` for agents; for targets
-            ``env.belief_target_moves`` if the task declares it, else 1 (static) for
-            Lumberjacks and 9 otherwise.
+            ``env.belief_target_moves`` if the task declares it, else 9.
         track_values: grid tasks: add the expected target-value map (tree strengths).
-            Default: True for Lumberjacks.
+            Default: ``env.belief_track_values`` if declared, else False.
     """
 
     def __init__(self, env: Env, *, belief_radius: int | None = None, obs_std: float | None = None,
@@ -126,14 +125,14 @@ class BeliefEnv(Env):
             self.kind = "categorical"
             g = int(env.world_size)
             self.grid_size = g
-            lumber = "lumberjacks" in f"{type(env).__name__} {env.task_id}".lower()
             self.agent_moves = int(agent_moves if agent_moves is not None else env.action_space.n)
-            default_t = getattr(env, "belief_target_moves", 1 if lumber else 9)
+            default_t = getattr(env, "belief_target_moves", 9)
             self.target_moves = int(target_moves if target_moves is not None else default_t)
             for name, v in (("agent_moves", self.agent_moves), ("target_moves", self.target_moves)):
                 if v not in (1, 5, 9):
                     raise ValueError(f"{name} must be 1, 5 or 9 (random-walk kernel moves), got {v}")
-            self.track_values = bool(lumber if track_values is None else track_values)
+            default_v = getattr(env, "belief_track_values", False)
+            self.track_values = bool(default_v if track_values is None else track_values)
             self.belief_radius = int(g - 1 if belief_radius is None else belief_radius)
             if self.belief_radius < 0:
                 raise ValueError(f"belief_radius must be >= 0 cells, got {self.belief_radius}")

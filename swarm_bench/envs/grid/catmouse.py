@@ -82,6 +82,9 @@ class CatMouseGrid(Env):
     """Discrete Cat & Mouse; see the module docstring and the task card."""
 
     metric = "chebyshev"
+    #: Belief wrapper hints: mice random-walk with the 9-move kernel; no per-target values.
+    belief_target_moves = 9
+    belief_track_values = False
 
     @staticmethod
     def default_config() -> CatMouseGridConfig:

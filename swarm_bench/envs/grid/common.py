@@ -42,17 +42,60 @@ def window_counts(center: jax.Array, entity_pos: jax.Array, entity_weight: jax.A
     Args:
         center: ``[n, 2]`` int32 window centres.
         entity_pos: ``[m, 2]`` int32 entity cells.
-        entity_weight: ``[m]`` float32 weight per entity (1/0 for active flags, or a
-            tree strength); zero removes an entity.
+        entity_weight: ``[m]`` weight per entity (1/0 for active flags, or a tree
+            strength); zero removes an entity.
         radius: Chebyshev radius ``r``.
 
     Returns:
         ``[n, (2r+1)^2]`` float32, cell order as in :func:`window_offsets`. Cells off
         the grid hold 0 because no entity lies there (zero padding).
     """
-    cells = center[:, None, :] + jnp.asarray(window_offsets(radius))[None]  # [n, W, 2]
-    match = jnp.all(cells[:, :, None, :] == entity_pos[None, None, :, :], axis=-1)  # [n, W, m]
-    return jnp.sum(match * entity_weight[None, None, :].astype(jnp.float32), axis=-1)
+    hits = window_hits(center, entity_pos, radius)  # [n, m, W]
+    return jnp.sum(jnp.where(hits, entity_weight[None, :, None], 0), axis=1).astype(jnp.float32)
+
+
+def window_hits(center: jax.Array, entity_pos: jax.Array, radius: int) -> jax.Array:
+    """``[n, m, (2r+1)^2]`` bool: entity j lies in window cell k of centre i.
+
+    ``center`` ``[n, 2]`` and ``entity_pos`` ``[m, 2]`` are int32 cells; window cells are
+    ordered as in :func:`swarm_bench.envs.grid.common.window_offsets` (row-major).
+    Summing over axis 1 (optionally weighted) gives the same window counts as
+    :func:`swarm_bench.envs.grid.common.window_counts`, off-grid cells reading 0. Each
+    (centre, entity) pair gets one window index from its relative offset, then one
+    compare per window cell: ``[n, m, W]`` single int compares instead of
+    ``[n, W, m, 2]`` compares plus an ``all``. With integer sums over the hits this made
+    the whole step 2x faster vmapped at batch 4096 on a 2-core CPU.
+    """
+    w = 2 * radius + 1
+    rel = entity_pos[None, :, :] - center[:, None, :]  # [n, m, 2]
+    inside = jnp.max(jnp.abs(rel), axis=-1) <= radius  # [n, m]
+    idx = jnp.where(inside, (rel[..., 0] + radius) * w + (rel[..., 1] + radius), -1)
+    return idx[..., None] == jnp.arange(w * w, dtype=idx.dtype)
+
+
+def floyd_distinct_cells(bits: jax.Array, grid_size: int, n: int) -> jax.Array:
+    """``[n, 2]`` int32 distinct cells, a uniformly random n-subset of the grid.
+
+    Robert Floyd's sampling algorithm driven by ``n`` uint32 ``bits``: for
+    ``j = 0..n-1`` draw ``t`` uniform in ``[0, G^2 - n + j]`` (modulo bias < G^2 / 2^32)
+    and take ``t`` unless it was taken already, else take ``G^2 - n + j`` (never taken
+    before). O(n^2) compares in a ``fori_loop``; vmapped at batch 4096 on a 2-core CPU
+    this was ~8x faster than ``lax.top_k`` over G^2 random keys and ~18x faster than
+    ``jax.random.choice(replace=False)``. The set is uniform; the order of its elements
+    is not (late slots lean to high cell indices), which only matters for index
+    tie-breaks.
+    """
+    cells_total = grid_size * grid_size
+    slots = jnp.arange(n)
+
+    def body(j, chosen):
+        hi = cells_total - n + j
+        t = (bits[j] % (hi + 1).astype(jnp.uint32)).astype(jnp.int32)
+        pick = jnp.where(jnp.any(chosen == t), hi, t)
+        return jnp.where(slots == j, pick, chosen)
+
+    flat = jax.lax.fori_loop(0, n, body, jnp.full((n,), -1, jnp.int32))
+    return jnp.stack([flat // grid_size, flat % grid_size], axis=-1)
 
 
 def cell_counts(pos: jax.Array, weight: jax.Array, grid_size: int) -> jax.Array:
@@ -67,16 +110,16 @@ def cell_counts(pos: jax.Array, weight: jax.Array, grid_size: int) -> jax.Array:
 
 
 def distinct_cells(key: jax.Array, grid_size: int, n: int) -> jax.Array:
-    """``[n, 2]`` int32 cells drawn uniformly without replacement (needs n <= G^2).
+    """``[n, 2]`` int32 cells drawn uniformly without replacement, in random order.
 
-    The ``n`` cells with the largest of ``G^2`` random 32-bit keys: one ``top_k``,
-    much cheaper than ``jax.random.choice(replace=False)`` (a full multi-round shuffle),
-    which matters because auto-reset evaluates a reset on every step.
+    Floyd's algorithm picks the set (see :func:`floyd_distinct_cells`); an argsort of
+    ``n`` random keys then shuffles its order, because Floyd's slots are not
+    exchangeable (early slots lean to low cell indices) and callers give the first
+    slots to cats and the rest to mice. Needs ``n <= grid_size^2``.
     """
-    u = jax.random.bits(key, (grid_size * grid_size,), jnp.uint32)
-    # 24-bit keys are exact in float32; ties (prob. ~G^4 / 2^25) still give distinct cells.
-    flat = jax.lax.top_k((u >> 8).astype(jnp.float32), n)[1]
-    return jnp.stack([flat // grid_size, flat % grid_size], axis=-1).astype(jnp.int32)
+    bits = jax.random.bits(key, (2, n), jnp.uint32)
+    cells = floyd_distinct_cells(bits[0], grid_size, n)
+    return cells[jnp.argsort(bits[1])]
 
 
 def uniform_choice(key: jax.Array, valid: jax.Array) -> jax.Array:

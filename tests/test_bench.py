@@ -1,0 +1,64 @@
+"""``swarm-bench bench``: table and JSON fields, clean errors (tiny sizes only)."""
+
+from __future__ import annotations
+
+import json
+
+import pytest
+
+from swarm_bench import bench
+from swarm_bench.cli import main
+
+FIELDS = {"task", "config_hash", "batch", "steps", "repeats", "num_agents", "compile_s", "best_s",
+          "env_steps_per_s", "agent_steps_per_s", "device", "jax_version", "overrides"}
+
+
+def test_bench_cli_table_and_json(tmp_path, capsys):
+    out = tmp_path / "sub" / "bench.json"
+    # Overrides follow the task id (argparse cannot take positionals after options here).
+    rc = main(["bench", "lumberjacks-grid", "n_agents=3", "n_trees=4", "--batch", "1,8", "--steps", "5",
+               "--repeats", "1", "--json", str(out)])
+    assert rc == 0
+    text = capsys.readouterr().out
+    assert "env-steps/s" in text and "agent-steps/s" in text and "compile s" in text
+    assert "jax " in text and "device " in text
+    rows = [line.split() for line in text.splitlines() if line.strip()[:1].isdigit()]
+    assert [r[0] for r in rows] == ["1", "8"]
+    data = json.loads(out.read_text())
+    assert data["task"] == "lumberjacks-grid-v0" and "bench lumberjacks-grid n_agents=3" in data["command"]
+    assert {"device", "jax_version", "date", "results"} <= set(data)
+    assert [p.name for p in out.parent.iterdir()] == ["bench.json"]  # no temporary file left
+    res = data["results"]
+    assert [r["batch"] for r in res] == [1, 8]
+    for r in res:
+        assert FIELDS <= set(r)
+        assert r["num_agents"] == 3 and r["steps"] == 5
+        assert r["overrides"] == {"n_agents": "3", "n_trees": "4"}
+        assert r["best_s"] > 0 and r["compile_s"] > 0
+        assert r["env_steps_per_s"] == pytest.approx(r["batch"] * 5 / r["best_s"])
+        assert r["agent_steps_per_s"] == pytest.approx(3 * r["env_steps_per_s"])
+        assert r["checksum_finite"]
+
+
+@pytest.mark.parametrize("argv, words", [
+    (["bench", "no-such-task", "--batch", "1"], ["unknown task", "no-such-task"]),
+    (["bench", "lumberjacks-grid", "n_tress=3", "--batch", "1"], ["unknown key", "n_tress", "n_trees"]),
+    (["bench", "lumberjacks-grid", "n_trees=99", "--batch", "1"], ["n_trees"]),
+    (["bench", "lumberjacks-grid", "n_trees", "--batch", "1"], ["key=value"]),
+    (["bench", "lumberjacks-grid", "--batch", "1,x"], ["--batch", "'x'"]),
+    (["bench", "lumberjacks-grid", "--batch", "0"], ["--batch", ">= 1"]),
+    (["bench", "lumberjacks-grid", "--batch", "1", "--steps", "0"], ["steps"]),
+])
+def test_bench_cli_errors(argv, words, capsys):
+    assert main(argv) == 2
+    err = capsys.readouterr().err
+    assert "swarm-bench bench: error:" in err
+    for w in words:
+        assert w in err
+
+
+def test_bench_task_function():
+    res = bench.bench_task("lumberjacks-grid-v0", [2], steps=3, repeats=1)
+    assert len(res) == 1 and res[0]["batch"] == 2 and res[0]["num_agents"] == 2
+    assert res[0]["env_steps_per_s"] > 0
+    assert bench.parse_batches(" 1, 64 ,1024") == [1, 64, 1024]
