@@ -1,0 +1,133 @@
+"""Checkpoints as data: the (seed-vmapped) TrainState as msgpack, written atomically.
+
+File layout (msgpack map, via :mod:`flax.serialization`)::
+
+    {"format": "swarm-bench-checkpoint-v1",
+     "meta": {"update": int, "config_hash": str, ...},
+     "leaves": {"0": array, "1": array, ...}}     # jax.tree.leaves order of the state
+
+PRNG key leaves are stored as their raw ``uint32`` key data and re-wrapped on load.
+Restoring needs a template state with the same structure (e.g. ``jax.eval_shape`` of
+the initialiser); every leaf's shape and dtype is checked against it, so a checkpoint
+from a different config fails with a clear ``ValueError`` instead of silently loading.
+Nothing is pickled.
+"""
+
+from __future__ import annotations
+
+import os
+import re
+import tempfile
+from pathlib import Path
+from typing import Any
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+from flax import serialization
+
+FORMAT = "swarm-bench-checkpoint-v1"
+_NAME = re.compile(r"^ckpt_(\d{8})\.msgpack$")
+
+
+def _is_key(x: Any) -> bool:
+    return jnp.issubdtype(x.dtype, jax.dtypes.prng_key)
+
+
+def atomic_write_bytes(path: str | os.PathLike, data: bytes) -> None:
+    """Write ``data`` to ``path`` via a temporary file in the same folder + ``os.replace``."""
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
+    try:
+        with os.fdopen(fd, "wb") as fh:
+            fh.write(data)
+            fh.flush()
+            os.fsync(fh.fileno())
+        os.replace(tmp, path)
+    except BaseException:
+        if os.path.exists(tmp):
+            os.unlink(tmp)
+        raise
+
+
+def state_to_bytes(state: Any, meta: dict[str, Any]) -> bytes:
+    """Serialise a pytree of arrays (keys allowed) plus a JSON-like ``meta`` dict."""
+    leaves = jax.tree.leaves(state)
+    raw = {str(i): np.asarray(jax.random.key_data(x) if _is_key(x) else x) for i, x in enumerate(leaves)}
+    return serialization.msgpack_serialize({"format": FORMAT, "meta": meta, "leaves": raw})
+
+
+def state_from_bytes(template: Any, data: bytes, what: str = "checkpoint") -> tuple[Any, dict[str, Any]]:
+    """Inverse of :func:`state_to_bytes`; ``template`` gives structure, shapes and dtypes.
+
+    ``template`` leaves may be arrays or ``jax.ShapeDtypeStruct`` (from ``jax.eval_shape``).
+    Raises ``ValueError`` naming ``what`` when the bytes are corrupt or do not match.
+    """
+    try:
+        payload = serialization.msgpack_restore(data)
+    except Exception as exc:  # msgpack raises several types on garbage
+        raise ValueError(f"{what} is corrupt or not a swarm-bench checkpoint ({type(exc).__name__}: "
+                         f"{exc}); delete it or resume from an earlier checkpoint") from None
+    if not isinstance(payload, dict) or payload.get("format") != FORMAT or "leaves" not in payload:
+        raise ValueError(f"{what} is not a {FORMAT} file (corrupt or written by something else)")
+    t_leaves, treedef = jax.tree.flatten(template)
+    stored = payload["leaves"]
+    if not isinstance(stored, dict) or len(stored) != len(t_leaves):
+        n = len(stored) if isinstance(stored, dict) else "?"
+        raise ValueError(f"{what} holds {n} arrays but this run's state has {len(t_leaves)}; it was "
+                         "written for a different algorithm/config")
+    out = []
+    for i, t in enumerate(t_leaves):
+        arr = stored.get(str(i))
+        if not isinstance(arr, np.ndarray):
+            raise ValueError(f"{what}: array {i} is missing or not an array (corrupt file)")
+        if _is_key(t):
+            want_shape = tuple(jax.eval_shape(jax.random.key_data, t).shape)
+            want_dtype = np.dtype(np.uint32)
+        else:
+            want_shape, want_dtype = tuple(t.shape), np.dtype(t.dtype)
+        if tuple(arr.shape) != want_shape or arr.dtype != want_dtype:
+            raise ValueError(f"{what}: array {i} has shape {arr.shape} dtype {arr.dtype}, expected "
+                             f"{want_shape} {want_dtype}; it was written for a different config")
+        if _is_key(t):
+            key = jax.random.wrap_key_data(jnp.asarray(arr))  # the default PRNG impl, as in training
+            if key.dtype != t.dtype:
+                raise ValueError(f"{what}: key array {i} restores as {key.dtype}, expected {t.dtype}; "
+                                 "the run used another jax_default_prng_impl")
+            out.append(key)
+        else:
+            out.append(jnp.asarray(arr))
+    return jax.tree.unflatten(treedef, out), dict(payload.get("meta") or {})
+
+
+def checkpoint_path(ckpt_dir: str | os.PathLike, update: int) -> Path:
+    """``<ckpt_dir>/ckpt_<update:08d>.msgpack``."""
+    return Path(ckpt_dir) / f"ckpt_{int(update):08d}.msgpack"
+
+
+def save_checkpoint(ckpt_dir: str | os.PathLike, state: Any, meta: dict[str, Any], keep: int = 3) -> Path:
+    """Write ``state`` atomically as the checkpoint of ``meta["update"]``; keep the newest ``keep``."""
+    path = checkpoint_path(ckpt_dir, meta["update"])
+    atomic_write_bytes(path, state_to_bytes(state, meta))
+    for old in list_checkpoints(ckpt_dir)[:-keep]:
+        old.unlink(missing_ok=True)
+    return path
+
+
+def list_checkpoints(ckpt_dir: str | os.PathLike) -> list[Path]:
+    """Checkpoint files in ``ckpt_dir``, oldest first."""
+    d = Path(ckpt_dir)
+    if not d.is_dir():
+        return []
+    return sorted(p for p in d.iterdir() if _NAME.match(p.name))
+
+
+def load_latest(ckpt_dir: str | os.PathLike, template: Any) -> tuple[Any, dict[str, Any], Path]:
+    """Restore the newest checkpoint in ``ckpt_dir``; ``ValueError`` if there is none or it is corrupt."""
+    ckpts = list_checkpoints(ckpt_dir)
+    if not ckpts:
+        raise ValueError(f"no checkpoint (ckpt_*.msgpack) in {ckpt_dir}; the run saved none yet")
+    path = ckpts[-1]
+    state, meta = state_from_bytes(template, path.read_bytes(), what=f"checkpoint {path}")
+    return state, meta, path

@@ -1,0 +1,235 @@
+"""The host loop of ``swarm-bench train``: chunks of jitted updates, eval, checkpoints.
+
+:func:`start_run` creates a run directory, :func:`resume_run` reopens one; both hand
+over to :func:`drive`, whose ``while`` over chunks is the only Python loop of
+training. Chunk boundaries depend only on the update count (``chunk_updates`` from the
+config), and evaluation uses its own keys, so a resumed run computes exactly the same
+updates as an uninterrupted one.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import time
+import warnings
+from pathlib import Path
+from typing import Any
+
+import jax
+import numpy as np
+
+from swarm_bench.baselines.checkpoint import list_checkpoints, load_latest, save_checkpoint
+from swarm_bench.baselines.run import (
+    atomic_write_text,
+    build_from_config,
+    make_act_fn,
+    read_run_config,
+    seed_slice,
+    state_template,
+)
+from swarm_bench.baselines.train import Setup, fingerprint, seed_keys, vmapped_chunk, vmapped_init
+
+#: Training metrics written to metrics.jsonl (per seed, mean over the chunk's updates).
+LOGGED = ("team_return", "episode_length", "episodes", "reward_per_step", "loss", "policy_loss",
+          "value_loss", "entropy", "approx_kl", "clip_frac", "grad_norm")
+
+
+def default_eval_every(total_steps: int) -> int:
+    """About 10 evaluations over a run."""
+    return max(1, math.ceil(total_steps / 10))
+
+
+def evaluate_params(env, setup: Setup, params: Any, seeds: list[int], episodes: int,
+                    eval_seed: int = 0) -> dict[int, dict[str, np.ndarray]]:
+    """Deterministic evaluation of every seed's params on the same evaluation keys."""
+    from swarm_bench import evaluation
+
+    runner = _evaluator(env, setup)
+    keys = evaluation.eval_keys(eval_seed, episodes)
+    return {s: runner(seed_slice(params, i), keys) for i, s in enumerate(seeds)}
+
+
+_EVALUATORS: dict[tuple, Any] = {}
+
+
+def _evaluator(env, setup: Setup):
+    """One compiled evaluator per distinct run configuration (see ``train.fingerprint``)."""
+    from swarm_bench import evaluation
+
+    key = fingerprint(setup)
+    if key not in _EVALUATORS:
+        _EVALUATORS.clear()
+        _EVALUATORS[key] = evaluation.make_evaluator(env, make_act_fn(setup))
+    return _EVALUATORS[key]
+
+
+def _read_jsonl(path: Path) -> list[dict[str, Any]]:
+    if not path.is_file():
+        return []
+    rows = []
+    for line in path.read_text().splitlines():
+        if line.strip():
+            try:
+                rows.append(json.loads(line))
+            except json.JSONDecodeError:  # a line cut short by a kill: drop it
+                continue
+    return rows
+
+
+def _write_jsonl(path: Path, rows: list[dict[str, Any]]) -> None:
+    atomic_write_text(path, "".join(json.dumps(r, allow_nan=False) + "\n" for r in rows))
+
+
+def _clean(x: float) -> float | None:
+    return None if not math.isfinite(x) else float(x)
+
+
+def _chunk_row(metrics: dict[str, Any], update: int, setup: Setup, elapsed: float, sps: float) -> dict:
+    """Per-seed chunk means of the training metrics (NaN-free; None when undefined)."""
+    row: dict[str, Any] = {"update": update, "env_steps": update * setup.steps_per_update,
+                           "time_s": round(elapsed, 3), "steps_per_s": round(sps, 1)}
+    for name in LOGGED:
+        v = np.asarray(metrics[name], np.float64)  # [seeds, U]
+        with np.errstate(all="ignore"):
+            per_seed = np.nansum(v, 1) if name == "episodes" else _nanmean(v)
+        row[name] = [_clean(float(x)) for x in per_seed]
+    return row
+
+
+def _nanmean(v: np.ndarray) -> np.ndarray:
+    ok = np.isfinite(v)
+    return np.where(ok.any(1), np.where(ok, v, 0).sum(1) / np.maximum(ok.sum(1), 1), np.nan)
+
+
+def write_eval(run_dir: Path, run_cfg: dict[str, Any], env, history: list[dict[str, Any]]) -> None:
+    """(Re)write eval.json from the evaluation history (via swarm_bench.evaluation)."""
+    from swarm_bench import evaluation
+
+    if not history:
+        return
+    by_seed: dict[int, dict[int, dict[str, list[float]]]] = {}
+    for row in history:
+        by_seed.setdefault(int(row["seed"]), {})[int(row["step"])] = row["metrics"]
+    meta = {"source": "train", "config_hash": run_cfg["task_config_hash"],
+            "task_config": run_cfg["task_params"], "episodes": run_cfg["eval_episodes"],
+            "eval_seed": run_cfg["eval_seed"], "belief": run_cfg["belief"]}
+    evaluation.write_eval_json(str(run_dir / "eval.json"), evaluation.ENV_NAME, run_cfg["task_id"],
+                               run_cfg["algo"], by_seed, meta)
+
+
+def plot_learning_curve(run_dir: Path, rows: list[dict[str, Any]], title: str) -> None:
+    """``learning_curve.png``: mean training team return over seeds with a min-max band."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    pts = [(r["env_steps"], [np.nan if v is None else v for v in r["team_return"]]) for r in rows]
+    if not pts:
+        return
+    x = np.array([p[0] for p in pts], np.float64)
+    y = np.array([p[1] for p in pts], np.float64)  # [chunks, seeds]
+    with warnings.catch_warnings():  # chunks where no episode ended are all-NaN
+        warnings.simplefilter("ignore", RuntimeWarning)
+        mean, lo, hi = np.nanmean(y, 1), np.nanmin(y, 1), np.nanmax(y, 1)
+    fig, ax = plt.subplots(figsize=(6, 4), dpi=100)
+    ax.plot(x, mean, label=f"mean over {y.shape[1]} seed(s)")
+    ax.fill_between(x, lo, hi, alpha=0.25, label="min-max over seeds")
+    ax.set_xlabel("env steps per seed")
+    ax.set_ylabel("training episode return (sum over agents)")
+    ax.set_title(title)
+    ax.legend(loc="lower right")
+    fig.tight_layout()
+    tmp = run_dir / ".learning_curve.tmp.png"
+    fig.savefig(tmp)
+    plt.close(fig)
+    tmp.replace(run_dir / "learning_curve.png")
+
+
+def start_run(run_dir: Path, run_cfg: dict[str, Any], env, setup: Setup, progress: bool = True,
+              log=print) -> Any:
+    """Write ``config.json`` into a fresh ``run_dir`` and train; returns the final TrainState."""
+    if (run_dir / "config.json").exists():
+        raise ValueError(f"{run_dir} already holds a run; use --resume {run_dir} or another --out")
+    run_dir.mkdir(parents=True, exist_ok=True)
+    atomic_write_text(run_dir / "config.json", json.dumps(run_cfg, indent=1) + "\n")
+    state = vmapped_init(setup, seed_keys(run_cfg["seeds"]))
+    return drive(run_dir, run_cfg, env, setup, state, [], [], progress=progress, log=log)
+
+
+def resume_run(run_dir: Path, progress: bool = True, log=print) -> Any:
+    """Continue a run from its newest checkpoint (or from scratch if it saved none)."""
+    run_cfg = read_run_config(run_dir)
+    env, setup = build_from_config(run_cfg)
+    seeds = run_cfg["seeds"]
+    if list_checkpoints(run_dir / "checkpoints"):
+        state, meta, path = load_latest(run_dir / "checkpoints", state_template(setup, seeds))
+        if meta.get("task_config_hash") != run_cfg["task_config_hash"]:
+            raise ValueError(f"{path} belongs to another task config; cannot resume")
+        update = int(meta["update"])
+        log(f"resuming {run_dir} from {path.name} (update {update}/{setup.num_updates})")
+    else:
+        state, update = vmapped_init(setup, seed_keys(seeds)), 0
+        log(f"{run_dir} has no checkpoint yet; starting it from scratch")
+    # Drop what was logged after the checkpoint: those updates are recomputed.
+    rows = [r for r in _read_jsonl(run_dir / "metrics.jsonl") if r["update"] <= update]
+    history = [r for r in _read_jsonl(run_dir / "eval_history.jsonl")
+               if r["step"] <= update * setup.steps_per_update]
+    return drive(run_dir, run_cfg, env, setup, state, rows, history, progress=progress, log=log)
+
+
+def drive(run_dir: Path, run_cfg: dict[str, Any], env, setup: Setup, state: Any,
+          rows: list[dict[str, Any]], history: list[dict[str, Any]], progress: bool = True,
+          log=print) -> Any:
+    """Run the remaining chunks; checkpoint, log, evaluate and plot along the way."""
+    from tqdm import tqdm
+
+    seeds = run_cfg["seeds"]
+    total = setup.num_updates
+    chunk = setup.cfg.chunk_updates
+    spu = setup.steps_per_update
+    eval_every = int(run_cfg["eval_every"])
+    update = int(np.asarray(state.update)[0])
+    ckpt_dir = run_dir / "checkpoints"
+    title = f"{run_cfg['task_id']} {run_cfg['algo']}"
+    bar = tqdm(total=total * spu, initial=update * spu, unit="step", disable=not progress,
+               dynamic_ncols=True, desc=title)
+    t0 = time.time()
+    elapsed_before = rows[-1]["time_s"] if rows else 0.0
+    while update < total:
+        n = min(chunk, total - update)
+        t = time.time()
+        state, metrics = vmapped_chunk(setup, state, n)
+        metrics = jax.device_get(metrics)
+        dt = time.time() - t
+        prev, update = update, update + n
+        sps = n * spu * len(seeds) / max(dt, 1e-9)
+        rows.append(_chunk_row(metrics, update, setup, elapsed_before + time.time() - t0, sps))
+        _write_jsonl(run_dir / "metrics.jsonl", rows)
+        ret = [v for v in rows[-1]["team_return"] if v is not None]
+        bar.set_postfix({"return": f"{np.mean(ret):.2f}" if ret else "n/a", "sps(all seeds)": f"{sps:.3g}"})
+        bar.update(n * spu)
+        crossed = (update * spu) // eval_every > (prev * spu) // eval_every
+        if (crossed or update == total) and run_cfg["eval_episodes"] > 0:
+            step = update * spu
+            res = evaluate_params(env, setup, state.params, seeds, run_cfg["eval_episodes"],
+                                  run_cfg["eval_seed"])
+            from swarm_bench.evaluation import metric_lists
+
+            for s in seeds:
+                history.append({"step": step, "seed": int(s), "metrics": metric_lists(res[s])})
+            _write_jsonl(run_dir / "eval_history.jsonl", history)
+            write_eval(run_dir, run_cfg, env, history)
+            team = np.array([np.mean(res[s]["team_return"]) for s in seeds])
+            msg = (f"eval @ {step} steps: team_return {team.mean():.2f} (seeds {np.round(team, 2).tolist()})")
+            if "catch_rate" in res[seeds[0]]:
+                msg += f", catch_rate {np.mean([np.mean(res[s]['catch_rate']) for s in seeds]):.3f}"
+            bar.write(msg) if progress else log(msg)
+        meta = {"update": update, "task_config_hash": run_cfg["task_config_hash"],
+                "algo": run_cfg["algo"], "seeds": seeds}
+        save_checkpoint(ckpt_dir, state, meta)
+        if crossed or update == total:
+            plot_learning_curve(run_dir, rows, title)
+    bar.close()
+    return state

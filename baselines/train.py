@@ -1,0 +1,232 @@
+"""One PureJaxRL-style training loop for the whole PPO family.
+
+Read top to bottom::
+
+    setup = make_setup(env, "ippo", cfg, total_steps)   # static: env, networks, optimiser
+    state = init(setup, key)                            # TrainState pytree (checkpointable)
+    state, metrics = train_chunk(setup, state, n)       # n x train_update in a lax.scan
+
+    train_update = rollout (lax.scan over time)
+                 -> GAE (reverse lax.scan)
+                 -> update_epochs x (shuffle with an explicit key -> lax.scan over minibatches)
+
+``make_train(setup)`` returns the pure ``train(key) -> (TrainState, metrics)`` running
+all updates; :func:`vmapped_chunk` jits ``train_chunk`` vmapped over seeds, which the
+CLI driver calls in its only host loop. Functions take the static :class:`Setup` as
+their first argument (bound with ``functools.partial``) instead of closing over it.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import functools
+import math
+from collections.abc import Callable
+from typing import Any
+
+import jax
+import jax.numpy as jnp
+import optax
+from flax import struct
+
+from swarm_bench.baselines.config import AlgoConfig
+from swarm_bench.baselines.gae import gae
+from swarm_bench.baselines.loss import Batch, ppo_loss
+from swarm_bench.baselines.policy import ActorCritic, make_actor_critic
+from swarm_bench.baselines.rollout import EnvCarry, Transition, rollout
+from swarm_bench.core.wrappers import AutoReset, Batched
+
+
+@dataclasses.dataclass(frozen=True, eq=False)
+class Setup:
+    """Everything static about a run (not traced; bound into the jitted functions).
+
+    Attributes:
+        env: ``Batched(AutoReset(task), cfg.num_envs)``.
+        policy: the algorithm's :class:`ActorCritic`.
+        cfg: the algorithm config.
+        num_updates: updates of the whole run (``ceil(total_steps / batch_size)``).
+        tx: the optax optimiser (grad-norm clip + Adam, optionally annealed).
+    """
+
+    env: Any
+    policy: ActorCritic
+    cfg: AlgoConfig
+    num_updates: int
+    tx: optax.GradientTransformation
+
+    @property
+    def steps_per_update(self) -> int:
+        """Env steps (of one seed) per update: ``num_envs * num_steps``."""
+        return self.cfg.batch_size
+
+
+@struct.dataclass
+class TrainState:
+    """The complete, checkpointable state of one seed's run (a pytree of arrays)."""
+
+    params: dict
+    opt_state: Any
+    env: EnvCarry     # env state, current observations and the rollout key stream
+    key: jax.Array    # key stream of the updates (minibatch shuffles)
+    update: jax.Array  # int32: updates done so far
+
+
+def num_updates_for(cfg: AlgoConfig, total_steps: int) -> int:
+    """Updates needed to reach ``total_steps`` env steps per seed (at least 1)."""
+    if total_steps < 1:
+        raise ValueError(f"total_steps must be >= 1, got {total_steps}")
+    return max(1, math.ceil(total_steps / cfg.batch_size))
+
+
+def make_setup(task_env, algo: str, cfg: AlgoConfig, total_steps: int) -> Setup:
+    """Wrap ``task_env`` for training and build networks and optimiser for ``algo``."""
+    policy = make_actor_critic(task_env, algo, cfg)
+    num_updates = num_updates_for(cfg, total_steps)
+    if cfg.anneal_lr:
+        opt_steps = num_updates * cfg.update_epochs * cfg.num_minibatches
+        lr = optax.linear_schedule(cfg.lr, 0.0, opt_steps)
+    else:
+        lr = cfg.lr
+    tx = optax.chain(optax.clip_by_global_norm(cfg.max_grad_norm), optax.adam(lr, eps=1e-5))
+    env = Batched(AutoReset(task_env), cfg.num_envs)
+    return Setup(env=env, policy=policy, cfg=cfg, num_updates=num_updates, tx=tx)
+
+
+def init(setup: Setup, key: jax.Array) -> TrainState:
+    """Fresh parameters, optimiser state and reset environments from one key."""
+    k_params, k_env, k_roll, k_upd = jax.random.split(key, 4)
+    params = setup.policy.init(k_params)
+    env_state, ts = setup.env.reset(k_env)
+    carry = EnvCarry(env_state, ts.obs, setup.env.global_state(env_state), k_roll)
+    return TrainState(params=params, opt_state=setup.tx.init(params), env=carry, key=k_upd,
+                      update=jnp.int32(0))
+
+
+def advantages(setup: Setup, params: dict, carry: EnvCarry,
+               traj: Transition) -> tuple[jax.Array, jax.Array]:
+    """GAE advantages and returns ``[T, E, K]`` of a rollout ending in ``carry``."""
+    last_value = jax.vmap(setup.policy.value, in_axes=(None, 0, 0))(params, carry.obs, carry.gs)
+    return gae(traj.reward, traj.value, last_value, traj.terminated, traj.truncated,
+               traj.final_value, setup.cfg.gamma, setup.cfg.gae_lambda)
+
+
+def minibatch_step(setup: Setup, carry: tuple[dict, Any],
+                   batch: Batch) -> tuple[tuple[dict, Any], dict[str, jax.Array]]:
+    """One gradient step on one minibatch."""
+    params, opt_state = carry
+    grad_fn = jax.value_and_grad(functools.partial(ppo_loss, setup.policy, setup.cfg), has_aux=True)
+    (loss, stats), grads = grad_fn(params, batch)
+    updates, opt_state = setup.tx.update(grads, opt_state, params)
+    params = optax.apply_updates(params, updates)
+    stats = dict(stats, loss=loss, grad_norm=optax.tree.norm(grads))
+    return (params, opt_state), stats
+
+
+def epoch_step(setup: Setup, carry: tuple[dict, Any, jax.Array],
+               batch: Batch) -> tuple[tuple[dict, Any, jax.Array], dict[str, jax.Array]]:
+    """Shuffle the flat batch with the carried key and run one pass of minibatches."""
+    params, opt_state, key = carry
+    key, k_perm = jax.random.split(key)
+    n = batch.obs.shape[0]
+    perm = jax.random.permutation(k_perm, n)
+    mb = setup.cfg.num_minibatches
+    shuffled = jax.tree.map(lambda x: jnp.take(x, perm, axis=0).reshape((mb, n // mb) + x.shape[1:]), batch)
+    (params, opt_state), stats = jax.lax.scan(
+        functools.partial(minibatch_step, setup), (params, opt_state), shuffled)
+    return (params, opt_state, key), stats
+
+
+def train_update(setup: Setup, state: TrainState, _: Any = None) -> tuple[TrainState, dict[str, jax.Array]]:
+    """One PPO update: rollout, GAE, ``update_epochs`` epochs of minibatch steps."""
+    cfg = setup.cfg
+    carry, traj = rollout(setup.env, setup.policy, state.params, state.env, cfg.num_steps)
+    adv, ret = advantages(setup, state.params, carry, traj)
+    flat = lambda x: x.reshape((-1,) + x.shape[2:])  # [T, E, ...] -> [T*E, ...]
+    batch = Batch(obs=flat(traj.obs), gs=flat(traj.gs), action=flat(traj.action),
+                  log_prob=flat(traj.log_prob), value=flat(traj.value), advantage=flat(adv),
+                  returns=flat(ret))
+    key, k_epochs = jax.random.split(state.key)
+    (params, opt_state, _), stats = _epochs(setup, state, batch, k_epochs)
+    done = jnp.logical_or(traj.terminated, traj.truncated)
+    n_done = jnp.sum(done)
+    metrics = {k: v.mean() for k, v in stats.items()}
+    metrics.update(
+        episodes=n_done.astype(jnp.int32),
+        # NaN when no episode ended in this rollout; the driver averages over the rest.
+        team_return=jnp.where(n_done > 0, jnp.sum(traj.episode_return) / jnp.maximum(n_done, 1), jnp.nan),
+        episode_length=jnp.where(n_done > 0, jnp.sum(traj.episode_length) / jnp.maximum(n_done, 1),
+                                 jnp.nan),
+        reward_per_step=jnp.mean(traj.reward),
+    )
+    new_state = TrainState(params=params, opt_state=opt_state, env=carry, key=key,
+                           update=state.update + 1)
+    return new_state, metrics
+
+
+def _epochs(setup: Setup, state: TrainState, batch: Batch,
+            key: jax.Array) -> tuple[tuple[dict, Any, jax.Array], dict[str, jax.Array]]:
+    """``update_epochs`` x :func:`epoch_step` in a ``lax.scan`` (same batch every epoch)."""
+    def body(carry, _):
+        return epoch_step(setup, carry, batch)
+
+    return jax.lax.scan(body, (state.params, state.opt_state, key), None, length=setup.cfg.update_epochs)
+
+
+def train_chunk(setup: Setup, state: TrainState, num: int) -> tuple[TrainState, dict[str, jax.Array]]:
+    """``num`` consecutive updates in a ``lax.scan``; metrics are stacked ``[num]``."""
+    return jax.lax.scan(functools.partial(train_update, setup), state, None, length=num)
+
+
+def make_train(setup: Setup) -> Callable[[jax.Array], tuple[TrainState, dict[str, jax.Array]]]:
+    """The pure ``train(key) -> (final TrainState, metrics [num_updates])`` of the whole run."""
+    return functools.partial(train, setup)
+
+
+def train(setup: Setup, key: jax.Array) -> tuple[TrainState, dict[str, jax.Array]]:
+    """Initialise from ``key`` and run all ``setup.num_updates`` updates (pure, jit/vmap-able)."""
+    return train_chunk(setup, init(setup, key), setup.num_updates)
+
+
+def fingerprint(setup: Setup) -> tuple:
+    """Hashable identity of what ``setup`` computes, so equal runs share one compilation.
+
+    Registered tasks are identified by class chain, task id and config hash; envs
+    without a config hash (built by hand) by object identity.
+    """
+    chain, env = [], setup.env
+    while env is not None:
+        chain.append(type(env).__name__)
+        env = getattr(env, "__dict__", {}).get("env")
+    ident = setup.env.config_hash or id(setup.env)
+    return (tuple(chain), setup.env.task_id, ident, setup.policy.algo, setup.cfg, setup.num_updates)
+
+
+_JITTED: dict[tuple, Callable] = {}
+
+
+def _jitted(setup: Setup, what: str, num: int = 0) -> Callable:
+    key = (fingerprint(setup), what, num)
+    if key not in _JITTED:
+        if len(_JITTED) > 64:  # bound the cache in long-lived processes
+            _JITTED.clear()
+        if what == "init":
+            _JITTED[key] = jax.jit(jax.vmap(functools.partial(init, setup)))
+        else:
+            _JITTED[key] = jax.jit(jax.vmap(functools.partial(train_chunk, setup, num=num)))
+    return _JITTED[key]
+
+
+def vmapped_init(setup: Setup, keys: jax.Array) -> TrainState:
+    """Initialise one TrainState per seed key (leading seed axis on every leaf)."""
+    return _jitted(setup, "init")(keys)
+
+
+def vmapped_chunk(setup: Setup, states: TrainState, num: int) -> tuple[TrainState, dict[str, jax.Array]]:
+    """Jitted :func:`train_chunk` of ``num`` updates, vmapped over the seed axis."""
+    return _jitted(setup, "chunk", int(num))(states)
+
+
+def seed_keys(seeds: list[int]) -> jax.Array:
+    """Training keys ``jax.random.key(seed)``, one per seed (disjoint from eval keys)."""
+    return jnp.stack([jax.random.key(int(s)) for s in seeds])

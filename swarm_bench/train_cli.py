@@ -1,0 +1,158 @@
+"""``swarm-bench train``: train a PPO-family baseline on a task, many seeds in one process.
+
+::
+
+    swarm-bench train TASK [key=value ...] [--algo ippo] [--seeds N] [--steps S] [--out DIR]
+                      [--eval-every K] [--eval-episodes E]
+    swarm-bench train --resume DIR
+
+``key=value`` overrides (written right after TASK) go to the task config when the key is a task parameter
+(``n_cats=3``) and to the algorithm config when it is an algorithm parameter
+(``lr=3e-4``); prefix ``task.`` or ``algo.`` to be explicit. ``--steps`` counts env
+steps per seed. Seeds ``--seed, --seed + 1, ...`` train in parallel (``vmap``). The run
+directory (default ``runs/<task>-<algo>-<timestamp>``) is described in
+:mod:`swarm_bench.baselines.run`.
+"""
+
+from __future__ import annotations
+
+import argparse
+import dataclasses
+import time
+from pathlib import Path
+from typing import Any
+
+#: Default env steps per seed: 30M on an accelerator (about a minute for catmouse-continuous
+#: on an H100), 1M on CPU.
+DEFAULT_STEPS_ACCEL = 30_000_000
+DEFAULT_STEPS_CPU = 1_000_000
+ALGOS = ("ppo", "ippo", "ippo-belief", "mappo")
+
+
+def add_arguments(p: argparse.ArgumentParser) -> None:
+    """Options of ``swarm-bench train``."""
+    p.add_argument("task", nargs="?", default=None, help="task id, e.g. catmouse-grid-v0")
+    p.add_argument("overrides", nargs="*", metavar="key=value",
+                   help="task (n_cats=3) or algorithm (lr=3e-4) overrides, right after TASK; "
+                        "prefix task./algo. if ambiguous")
+    p.add_argument("--algo", default="ippo", choices=ALGOS, help="algorithm (default ippo)")
+    p.add_argument("--seeds", type=int, default=1, help="number of seeds trained in parallel (default 1)")
+    p.add_argument("--seed", type=int, default=0, help="first seed (default 0)")
+    p.add_argument("--steps", type=int, default=None,
+                   help=f"env steps per seed (default {DEFAULT_STEPS_ACCEL:,} on a GPU, "
+                        f"{DEFAULT_STEPS_CPU:,} on CPU)")
+    p.add_argument("--out", default=None, help="run directory (default runs/<task>-<algo>-<timestamp>)")
+    p.add_argument("--resume", default=None, metavar="DIR",
+                   help="continue the run in DIR from its last checkpoint")
+    p.add_argument("--eval-every", type=int, default=None,
+                   help="evaluate every K env steps per seed (default: about 10 evaluations)")
+    p.add_argument("--eval-episodes", type=int, default=100,
+                   help="deterministic evaluation episodes per seed (default 100; 0 disables)")
+    p.add_argument("--no-progress", action="store_true", help="no progress bar (log lines only)")
+
+
+def split_overrides(task: str, items: dict[str, Any], algo: str) -> tuple[dict[str, Any], dict[str, Any]]:
+    """Route ``key=value`` overrides to the task or the algorithm config.
+
+    Raises ``ValueError`` listing both sets of valid keys when a key belongs to neither,
+    or asking for a ``task.``/``algo.`` prefix when it belongs to both.
+    """
+    from swarm_bench.baselines.config import AlgoConfig
+    from swarm_bench.core.config import valid_keys_message
+    from swarm_bench.registry import resolve
+
+    spec = resolve(task)
+    task_cls = type(spec.env_class().default_config())
+    task_keys = {f.name for f in dataclasses.fields(task_cls)}
+    algo_keys = {f.name for f in dataclasses.fields(AlgoConfig)}
+    task_ov: dict[str, Any] = {}
+    algo_ov: dict[str, Any] = {}
+    for key, value in items.items():
+        if key.startswith("task."):
+            task_ov[key[5:]] = value
+        elif key.startswith("algo."):
+            algo_ov[key[5:]] = value
+        elif key in task_keys and key in algo_keys:
+            raise ValueError(f"override {key!r} names both a task and an algorithm parameter; "
+                             f"write task.{key}=... or algo.{key}=...")
+        elif key in task_keys:
+            task_ov[key] = value
+        elif key in algo_keys:
+            algo_ov[key] = value
+        else:
+            raise ValueError(
+                f"unknown override {key!r}: neither a parameter of task {spec.task_id} nor of algorithm "
+                f"{algo}.\nTask keys:\n{valid_keys_message(task_cls)}\n"
+                f"Algorithm keys:\n{valid_keys_message(AlgoConfig)}"
+            )
+    return task_ov, algo_ov
+
+
+def _check_args(args: argparse.Namespace) -> None:
+    if args.resume is not None:
+        if args.task is not None or args.overrides:
+            raise ValueError("--resume DIR takes its task, algorithm and overrides from DIR/config.json; "
+                             "do not also give TASK or key=value")
+        return
+    if args.task is None:
+        raise ValueError("give a TASK (see 'swarm-bench list') or --resume DIR")
+    if args.seeds < 1:
+        raise ValueError(f"--seeds must be >= 1, got {args.seeds}")
+    if args.seed < 0:
+        raise ValueError(f"--seed must be >= 0, got {args.seed}")
+    if args.steps is not None and args.steps < 1:
+        raise ValueError(f"--steps must be >= 1, got {args.steps}")
+    if args.eval_every is not None and args.eval_every < 1:
+        raise ValueError(f"--eval-every must be >= 1, got {args.eval_every}")
+    if args.eval_episodes < 0:
+        raise ValueError(f"--eval-episodes must be >= 0, got {args.eval_episodes}")
+
+
+def prepare(args: argparse.Namespace):
+    """Validate a new run's arguments; returns ``(run_dir, run_cfg, env, setup)``."""
+    import jax
+
+    import swarm_bench
+    from swarm_bench.baselines.config import ALGORITHMS, algo_config
+    from swarm_bench.baselines.driver import default_eval_every
+    from swarm_bench.baselines.run import make_run_config
+    from swarm_bench.baselines.train import make_setup
+    from swarm_bench.core.config import parse_cli_overrides
+    from swarm_bench.registry import resolve
+
+    if args.steps is None:
+        args.steps = DEFAULT_STEPS_CPU if jax.default_backend() == "cpu" else DEFAULT_STEPS_ACCEL
+    spec = resolve(args.task)
+    task_ov, algo_ov = split_overrides(spec.task_id, parse_cli_overrides(args.overrides), args.algo)
+    cfg = algo_config(args.algo, algo_ov)
+    belief = ALGORITHMS[args.algo][2]
+    env = swarm_bench.make(spec.task_id, belief=belief, **task_ov)
+    setup = make_setup(env, args.algo, cfg, args.steps)
+    seeds = list(range(args.seed, args.seed + args.seeds))
+    eval_every = args.eval_every or default_eval_every(args.steps)
+    run_cfg = make_run_config(spec.task_id, task_ov, args.algo, cfg, seeds, args.steps, eval_every,
+                              args.eval_episodes, belief, setup)
+    stamp = time.strftime("%Y%m%d-%H%M%S")
+    run_dir = Path(args.out) if args.out else Path("runs") / f"{spec.task_id}-{args.algo}-{stamp}"
+    return run_dir, run_cfg, env, setup
+
+
+def run(args: argparse.Namespace) -> int:
+    """Train (or resume) and print where the run directory is."""
+    _check_args(args)
+    from swarm_bench.baselines.driver import resume_run, start_run
+
+    progress = not args.no_progress
+    if args.resume is not None:
+        run_dir = Path(args.resume)
+        if not run_dir.is_dir():
+            raise ValueError(f"--resume {run_dir}: no such run directory")
+        resume_run(run_dir, progress=progress)
+    else:
+        run_dir, run_cfg, env, setup = prepare(args)
+        print(f"training {run_cfg['algo']} on {run_cfg['task_id']} (hash {run_cfg['task_config_hash']}), "
+              f"seeds {run_cfg['seeds']}, {setup.num_updates} updates x {setup.steps_per_update} steps, "
+              f"{run_cfg['device']} -> {run_dir}")
+        start_run(run_dir, run_cfg, env, setup, progress=progress)
+    print(f"done: {run_dir}")
+    return 0

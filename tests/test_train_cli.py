@@ -1,0 +1,148 @@
+"""``swarm-bench train``: run directory, override validation, kill + resume, load_policy."""
+
+from __future__ import annotations
+
+import json
+import math
+import os
+import signal
+import subprocess
+import sys
+import threading
+import time
+
+import jax
+import numpy as np
+import pytest
+
+from swarm_bench import cli, evaluation
+from swarm_bench.baselines import load_policy
+from swarm_bench.baselines.checkpoint import list_checkpoints
+from swarm_bench.train_cli import split_overrides
+
+TINY = ["num_envs=8", "num_steps=8", "num_minibatches=2", "update_epochs=1", "hidden_size=16",
+        "chunk_updates=1"]
+UPDATES = 12
+STEPS = UPDATES * 64
+ARGS = ["train", "catmouse-grid", *TINY, "--seeds", "2", "--steps", str(STEPS), "--eval-every", "128",
+        "--eval-episodes", "4", "--no-progress"]
+
+
+@pytest.fixture(scope="module")
+def runs(tmp_path_factory):
+    """An uninterrupted run (in-process) and a run killed in a subprocess, then resumed."""
+    root = tmp_path_factory.mktemp("runs")
+    full, killed = root / "full", root / "killed"
+    env = dict(os.environ, JAX_PLATFORMS="cpu")
+    proc = subprocess.Popen([sys.executable, "-m", "swarm_bench.cli", *ARGS, "--out", str(killed)],
+                            env=env, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE)
+    seen: dict[str, int] = {}
+
+    def kill_after_first_checkpoint():
+        while proc.poll() is None:
+            ckpts = list_checkpoints(killed / "checkpoints")
+            if ckpts:
+                proc.send_signal(signal.SIGKILL)
+                seen["ckpts"] = len(ckpts)
+                break
+            time.sleep(0.01)
+        proc.wait()
+
+    watcher = threading.Thread(target=kill_after_first_checkpoint)
+    watcher.start()
+    assert cli.main([*ARGS, "--out", str(full)]) == 0  # compiles meanwhile
+    watcher.join(timeout=600)
+    err = proc.stderr.read().decode()
+    assert proc.returncode == -signal.SIGKILL, f"subprocess was not killed mid-run: {proc.returncode} {err}"
+    left = list_checkpoints(killed / "checkpoints")
+    assert left and int(left[-1].stem.split("_")[1]) < UPDATES
+    assert cli.main(["train", "--resume", str(killed), "--no-progress"]) == 0
+    return full, killed
+
+
+def test_resumed_run_reaches_the_same_final_state(runs):
+    full, killed = runs
+    a, b = list_checkpoints(full / "checkpoints")[-1], list_checkpoints(killed / "checkpoints")[-1]
+    assert a.name == b.name == f"ckpt_{UPDATES:08d}.msgpack"
+    assert a.read_bytes() == b.read_bytes()  # params, optimiser, env states, keys: all equal
+    rows_a = [json.loads(x) for x in (full / "metrics.jsonl").read_text().splitlines()]
+    rows_b = [json.loads(x) for x in (killed / "metrics.jsonl").read_text().splitlines()]
+    assert [r["update"] for r in rows_a] == [r["update"] for r in rows_b] == list(range(1, UPDATES + 1))
+    assert [r["loss"] for r in rows_a] == [r["loss"] for r in rows_b]
+    ev_a, ev_b = json.loads((full / "eval.json").read_text()), json.loads((killed / "eval.json").read_text())
+    assert ev_a["swarm-bench"] == ev_b["swarm-bench"]
+
+
+def test_run_directory_contents(runs):
+    full, _ = runs
+    for name in ("config.json", "metrics.jsonl", "eval.json", "learning_curve.png"):
+        assert (full / name).is_file(), name
+    cfg = json.loads((full / "config.json").read_text())
+    assert cfg["task_id"] == "catmouse-grid-v0" and cfg["algo"] == "ippo" and cfg["seeds"] == [0, 1]
+    assert cfg["algo_config"]["num_envs"] == 8 and cfg["algo_config"]["ent_coef"] == 0.1
+    assert cfg["task_params"]["n_cats"] == 2 and len(cfg["task_config_hash"]) == 12
+    assert {"jax", "flax", "optax", "swarm_bench"} <= set(cfg["versions"]) and cfg["device"]
+    row = json.loads((full / "metrics.jsonl").read_text().splitlines()[-1])
+    assert row["env_steps"] == STEPS and len(row["loss"]) == 2
+    assert all(math.isfinite(v) for v in row["loss"] + row["entropy"] + row["value_loss"])
+    ev = json.loads((full / "eval.json").read_text())
+    runs_ = ev["swarm-bench"]["catmouse-grid-v0"]["ippo"]
+    assert set(runs_) == {"run_0", "run_1"}
+    steps = sorted(k for k in runs_["run_0"] if k.startswith("step_"))
+    assert steps == sorted(f"step_{s}" for s in range(128, STEPS + 1, 128))
+    assert len(runs_["run_0"][f"step_{STEPS}"]["team_return"]) == 4
+    assert "team_return" in ev["summary"]
+    assert len(list_checkpoints(full / "checkpoints")) <= 3  # older ones are pruned
+
+
+def test_load_policy_reproduces_the_train_time_evaluation(runs, tmp_path):
+    full, _ = runs
+    env, act_fn, params, step = load_policy(full)
+    assert step == STEPS and sorted(params) == [0, 1]
+    res = evaluation.evaluate(env, act_fn, params[1], evaluation.eval_keys(0, 4))
+    ev = json.loads((full / "eval.json").read_text())
+    logged = ev["swarm-bench"]["catmouse-grid-v0"]["ippo"]["run_1"][f"step_{STEPS}"]["team_return"]
+    np.testing.assert_allclose(res["team_return"], logged, rtol=1e-6)
+    # A corrupt latest checkpoint is a clear error, not garbage parameters.
+    bad = tmp_path / "bad"
+    (bad / "checkpoints").mkdir(parents=True)
+    (bad / "config.json").write_text((full / "config.json").read_text())
+    (bad / "checkpoints" / f"ckpt_{UPDATES:08d}.msgpack").write_bytes(b"\x93garbage")
+    with pytest.raises(ValueError, match="checkpoint"):
+        load_policy(bad)
+    (bad / "checkpoints" / f"ckpt_{UPDATES:08d}.msgpack").unlink()
+    with pytest.raises(ValueError, match="no checkpoint"):
+        load_policy(bad)
+
+
+def test_override_routing_and_errors(capsys, tmp_path):
+    task, algo = split_overrides("catmouse-grid", {"n_cats": "3", "lr": "1e-3", "task.n_mice": "2"}, "ippo")
+    assert task == {"n_cats": "3", "n_mice": "2"} and algo == {"lr": "1e-3"}
+    with pytest.raises(ValueError) as exc:
+        split_overrides("catmouse-grid", {"bogus": "1"}, "ippo")
+    msg = str(exc.value)
+    assert "bogus" in msg and "Task keys" in msg and "n_cats" in msg
+    assert "Algorithm keys" in msg and "lr" in msg
+    out = str(tmp_path / "x")
+    assert cli.main(["train", "catmouse-grid", "lr=abc", "--out", out]) == 2
+    assert "lr" in capsys.readouterr().err
+    assert cli.main(["train", "catmouse-grid", "n_cats=0", "--out", out]) == 2
+    assert "n_cats" in capsys.readouterr().err
+    assert cli.main(["train", "catmouse-grid", "--resume", out]) == 2
+    assert cli.main(["train", "--resume", out]) == 2  # no such run directory
+    assert not os.path.exists(out)
+
+
+def test_ippo_belief_trains_on_the_belief_task(tmp_path):
+    out = tmp_path / "belief"
+    assert cli.main(["train", "catmouse-grid", *TINY, "--algo", "ippo-belief", "--steps", "128",
+                     "--eval-episodes", "0", "--no-progress", "--out", str(out)]) == 0
+    cfg = json.loads((out / "config.json").read_text())
+    assert cfg["belief"] is True
+    env, act_fn, params, step = load_policy(out)
+    base = __import__("swarm_bench").make("catmouse-grid")
+    assert env.observation_space.shape != base.observation_space.shape  # belief features added
+    assert step == 128
+    rows = [json.loads(x) for x in (out / "metrics.jsonl").read_text().splitlines()]
+    assert all(math.isfinite(v) for r in rows for v in r["loss"])
+    assert all(np.all(np.isfinite(x)) for x in jax.tree.leaves(params[0]))
