@@ -10,9 +10,9 @@ import json
 import jax.numpy as jnp
 import numpy as np
 import pytest
-import swarm_bench.baselines
 
 import swarm_bench
+import swarm_bench.baselines
 import swarm_bench.policies
 from swarm_bench import eval_cli, evaluation
 
