@@ -21,7 +21,6 @@ import numpy as np
 
 from swarm_bench.baselines.checkpoint import list_checkpoints, load_latest, save_checkpoint
 from swarm_bench.baselines.run import (
-    atomic_write_text,
     build_from_config,
     make_act_fn,
     read_run_config,
@@ -29,6 +28,7 @@ from swarm_bench.baselines.run import (
     state_template,
 )
 from swarm_bench.baselines.train import Setup, fingerprint, seed_keys, vmapped_chunk, vmapped_init
+from swarm_bench.core.io import atomic_write_text
 
 #: Training metrics written to metrics.jsonl (per seed, mean over the chunk's updates).
 LOGGED = ("team_return", "episode_length", "episodes", "reward_per_step", "loss", "policy_loss",

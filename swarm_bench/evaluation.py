@@ -39,10 +39,7 @@ Metrics (one value per episode; "team" always means summed over all agents/cats)
 from __future__ import annotations
 
 import inspect
-import json
-import os
 import platform
-import tempfile
 from collections.abc import Callable
 from typing import Any
 
@@ -51,6 +48,7 @@ import jax.numpy as jnp
 import numpy as np
 
 from swarm_bench import stats
+from swarm_bench.core.io import atomic_write_json
 
 #: Root of all evaluation keys (see the module docstring). Never used by training code.
 EVAL_SEED_BASE = 0xE7A1_5EED
@@ -263,21 +261,6 @@ def metric_lists(result: dict[str, np.ndarray]) -> dict[str, list[float]]:
     return out
 
 
-def _atomic_write_json(path: str, obj: Any) -> None:
-    directory = os.path.dirname(os.path.abspath(path))
-    os.makedirs(directory, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(prefix=".eval-", suffix=".json.tmp", dir=directory)
-    try:
-        with os.fdopen(fd, "w") as fh:
-            json.dump(obj, fh, indent=1, sort_keys=False, allow_nan=False)
-            fh.write("\n")
-        os.replace(tmp, path)
-    except BaseException:
-        if os.path.exists(tmp):
-            os.unlink(tmp)
-        raise
-
-
 def build_eval_json(env_name: str, task_id: str, algo: str,
                     results_by_seed: dict[int, dict[int, dict[str, Any]]],
                     metadata: dict[str, Any], n_boot: int = stats.DEFAULT_N_BOOT) -> dict[str, Any]:
@@ -344,7 +327,7 @@ def write_eval_json(path: str, env_name: str, task_id: str, algo: str,
     ...) are merged over the defaults (metric definitions, statistics used, versions).
     """
     obj = build_eval_json(env_name, task_id, algo, results_by_seed, metadata, n_boot=n_boot)
-    _atomic_write_json(path, obj)
+    atomic_write_json(path, obj, indent=1)
     return obj
 
 

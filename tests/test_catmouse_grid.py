@@ -76,9 +76,10 @@ def test_catch_pays_exactly_the_cats_on_the_cell():
     # cell next to cats 0 and 1, which step onto it; cat 2 is elsewhere.
     state = make_state([[1, 1], [1, 3], [4, 4]], [[0, 2], [0, 2]])
     # Mice wander first; search for a key where both mice stay at (0, 2).
+    step = jax.jit(env.step)
     for seed in range(200):
         s = state.replace(key=jax.random.key(seed))
-        new, ts = env.step(s, jnp.array([UP_RIGHT, UP_LEFT, STAY], jnp.int32))
+        new, ts = step(s, jnp.array([UP_RIGHT, UP_LEFT, STAY], jnp.int32))
         if np.all(np.asarray(new.mouse_pos) == [0, 2]):
             break
     else:
@@ -147,7 +148,7 @@ def test_same_key_same_trajectory_and_jit_vmap():
 
 def test_reset_places_entities_on_distinct_cells():
     env = swarm_bench.make("catmouse-grid", n_cats=4, n_mice=12, grid_size=4)
-    states, _ = jax.vmap(env.reset)(jax.random.split(jax.random.key(0), 50))
+    states, _ = jax.jit(jax.vmap(env.reset))(jax.random.split(jax.random.key(0), 50))
     cells = np.concatenate([states.cat_pos, states.mouse_pos], axis=1)
     flat = cells[..., 0] * 4 + cells[..., 1]
     assert all(len(set(row)) == 16 for row in flat)

@@ -20,7 +20,6 @@ import copy
 import datetime
 import functools
 import importlib.util
-import json
 import os
 import sys
 import time
@@ -214,10 +213,9 @@ def main(argv: list[str] | None = None) -> int:
     result = {"meta": meta, "rows": rows, "stages_3+2": {"batch": a.stage_batch, **stages},
               "stages_16+8": {"batch": 32768, **stages16}}
     if a.out:
-        tmp = a.out + ".tmp"
-        with open(tmp, "w") as fh:
-            json.dump(result, fh, indent=1)
-        os.replace(tmp, a.out)
+        from swarm_bench.core.io import atomic_write_json
+
+        atomic_write_json(a.out, result, indent=1)
     print(f"\n{meta}\n| scene | batch | ours (M env-steps/s) | MPE simple_tag (M) | ratio |")
     print("|---|---|---|---|---|")
     for r in rows:

@@ -11,8 +11,6 @@ number of mice caught, fraction of episodes with every mouse caught, and mean le
 from __future__ import annotations
 
 import argparse
-import json
-import os
 import time
 
 import jax
@@ -95,10 +93,9 @@ def main(argv: list[str] | None = None) -> int:
                   f"{env.n_mice} | {100 * r['all_caught']:.1f}% | {r['length']:.1f} |"
                   f"  <!-- {time.time() - t0:.0f}s -->", flush=True)
     if a.out:
-        tmp = a.out + ".tmp"
-        with open(tmp, "w") as fh:
-            json.dump(rows, fh, indent=1)
-        os.replace(tmp, a.out)
+        from swarm_bench.core.io import atomic_write_json
+
+        atomic_write_json(a.out, rows, indent=1)
     return 0
 
 
