@@ -10,7 +10,11 @@ registers every task with Gymnasium (``swarm_bench/CatMouseGrid-v0`` ...), which
 records entry points.
 """
 
-from swarm_bench.registry import list_tasks, make, task_ids
+from swarm_bench import _xla_cpu
+
+_xla_cpu.apply()  # before any JAX backend exists; see swarm_bench/_xla_cpu.py
+
+from swarm_bench.registry import list_tasks, make, task_ids  # noqa: E402
 
 __version__ = "0.1.0"
 __all__ = ["make", "list_tasks", "task_ids", "__version__"]
