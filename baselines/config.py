@@ -51,12 +51,14 @@ class AlgoConfig:
     gamma: float = param(0.99, lo=0.0, hi=1.0, doc="discount factor")
     gae_lambda: float = param(0.95, lo=0.0, hi=1.0, doc="GAE lambda")
     clip_eps: float = param(0.2, lo=0.0, hi=10.0, doc="PPO ratio clip (also used for value clipping)")
-    clip_value: bool = param(True, doc="clip the value loss around the old value estimate")
+    # Off by default: returns are not normalised, and a clip of clip_eps = 0.2 in raw return
+    # units would let the critic move only 0.2 per update towards returns of tens.
+    clip_value: bool = param(False, doc="clip the value loss around the old value estimate (by clip_eps)")
     ent_coef: float = param(0.1, lo=0.0, hi=100.0, doc="entropy bonus coefficient (categorical heads)")
     ent_coef_continuous: float = param(0.01, lo=0.0, hi=100.0,
                                        doc="entropy bonus coefficient of diagonal-Gaussian heads")
     vf_coef: float = param(0.5, lo=0.0, hi=100.0, doc="value loss coefficient")
-    max_grad_norm: float = param(0.5, lo=0.0, hi=1e6, doc="global gradient-norm clip")
+    max_grad_norm: float = param(0.5, lo=1e-6, hi=1e6, doc="global gradient-norm clip")
     norm_adv: bool = param(True, doc="normalise advantages per minibatch")
     hidden_layers: int = param(2, lo=1, hi=16, doc="hidden layers of actor and critic")
     hidden_size: int = param(128, lo=1, hi=65536, doc="units per hidden layer")

@@ -157,7 +157,8 @@ def train_update(setup: Setup, state: TrainState, _: Any = None) -> tuple[TrainS
         team_return=jnp.where(n_done > 0, jnp.sum(traj.episode_return) / jnp.maximum(n_done, 1), jnp.nan),
         episode_length=jnp.where(n_done > 0, jnp.sum(traj.episode_length) / jnp.maximum(n_done, 1),
                                  jnp.nan),
-        reward_per_step=jnp.mean(traj.reward),
+        # Team reward per env step (sum over agents / heads), comparable across algorithms.
+        reward_per_step=jnp.mean(jnp.sum(traj.reward, axis=-1)),
     )
     new_state = TrainState(params=params, opt_state=opt_state, env=carry, key=key,
                            update=state.update + 1)

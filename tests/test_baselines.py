@@ -116,11 +116,11 @@ def test_algorithms_learn_the_toy_task_with_finite_metrics(algo, discrete, overr
             assert np.all(np.isfinite(v)), name
     assert np.all(m["episodes"] > 0)  # both termination and truncation paths ran
     first, last = m["reward_per_step"][:, :3].mean(), m["reward_per_step"][:, -5:].mean()
-    if discrete:  # per agent-step: random 0.5, optimal 1.0 (PPO's stream sums 2 agents)
-        scale = 2.0 if algo == "ppo" else 1.0
+    if discrete:  # team reward per step (2 agents): random 1.0, optimal 2.0
+        scale = 2.0
         assert first < 0.7 * scale and last > 0.85 * scale, (first, last)
-    else:  # std e^-1: about 0.44 at mean 0, 0.70 at the optimal mean (0.5 * sign)
-        assert last > first + 0.15, (first, last)
+    else:  # per agent, std e^-1: about 0.44 at mean 0, 0.70 at the optimal mean (0.5 * sign)
+        assert last > first + 0.3, (first, last)
 
 
 def test_seeds_differ_and_the_same_key_reproduces():

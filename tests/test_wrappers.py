@@ -65,3 +65,13 @@ def test_batched_shapes_and_determinism():
     assert env.global_state(env.reset(jax.random.key(0))[0]).shape == (16, env.global_state_size)
     with pytest.raises(ValueError, match="num_envs, n_agents"):
         env.step(env.reset(jax.random.key(0))[0], jnp.zeros((15, 2), jnp.int32))
+
+
+def test_autoreset_forwards_state_methods_to_the_running_episode():
+    inner = swarm_bench.make("catmouse-grid")
+    env = AutoReset(inner)
+    state, _ = env.reset(jax.random.key(2))
+    view = env.locality_view(state)
+    np.testing.assert_array_equal(view.agent_pos, inner.locality_view(state.inner).agent_pos)
+    key = jax.random.key(5)
+    np.testing.assert_array_equal(env.greedy_actions(state, key), inner.greedy_actions(state.inner, key))

@@ -112,6 +112,14 @@ class AutoReset(_Delegate):
         """Global state of the episode now running (after any reset)."""
         return self.env.global_state(state.inner)
 
+    def locality_view(self, state: AutoResetState):
+        """The inner task's :class:`~swarm_bench.core.types.LocalityView` of the running episode."""
+        return self.env.locality_view(state.inner)
+
+    def greedy_actions(self, state: AutoResetState, key: jax.Array) -> jax.Array:
+        """The inner task's scripted greedy actions for the running episode."""
+        return self.env.greedy_actions(state.inner, key)
+
     @staticmethod
     def _with_final(ts: Timestep, final_obs, final_gs, state: AutoResetState) -> Timestep:
         info = dict(ts.info)

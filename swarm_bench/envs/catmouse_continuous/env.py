@@ -123,10 +123,13 @@ class CatMouseContinuous(Env):
         n, m, c = self.num_agents, self.n_mice, self.cfg
         key, kc, kmi, kh = jax.random.split(key, 4)
         cat = jax.random.uniform(kc, (n, 2), minval=self._lo[:n], maxval=self._hi[:n])
-        # Rejection with static shapes: 8 candidates per mouse, keep the first far enough away.
+        # Rejection with static shapes: 8 candidates per mouse, keep the first far enough away
+        # (uniform over the allowed region); if none is (crowded arenas), the farthest one.
         cand = jax.random.uniform(kmi, (8, m, 2), minval=self._lo[n:], maxval=self._hi[n:])
         far = jax.vmap(lambda p: jnp.min(pairwise_distance(p, cat, "euclidean"), axis=1))(cand)
-        mouse = cand[jnp.argmax(far > 2 * c.catch_radius, axis=0), jnp.arange(m)]
+        ok = far > 2 * c.catch_radius
+        pick = jnp.where(jnp.any(ok, axis=0), jnp.argmax(ok, axis=0), jnp.argmax(far, axis=0))
+        mouse = cand[pick, jnp.arange(m)]
         qpos = jnp.concatenate([cat, mouse]).reshape(-1)
         state = CatMouseState(key, jnp.int32(0), qpos, jnp.zeros_like(qpos),
                               jax.random.uniform(kh, (m,), maxval=2 * math.pi), jnp.zeros((m,), bool))
