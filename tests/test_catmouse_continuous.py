@@ -356,3 +356,15 @@ def test_overrides_are_validated():
                 {"comm_radius": -2.0}, {"substeps": 1, "control_dt": 0.5}):
         with pytest.raises(ValueError):
             swarm_bench.make("catmouse-continuous-v0", **bad)
+
+
+def test_scene_export_loads_in_plain_mujoco(tmp_path):
+    import mujoco
+
+    from swarm_bench.envs.catmouse_continuous import scene
+
+    out = tmp_path / "scene.xml"
+    assert scene.main(["--out", str(out), "n_cats=3", "n_mice=2"]) == 0
+    m = mujoco.MjModel.from_xml_path(str(out))
+    assert (m.njnt, m.nu) == (2 * (3 + 2), 2 * 3)  # two slide joints per body, motors on cats
+    assert m.jnt_limited.sum() == 0  # walls are not joint limits

@@ -100,9 +100,11 @@ class CatMouseContinuous(Env):
         self.dt_control = cfg.control_dt
         self.cat_max_speed = cfg.cat_max_speed * cfg.control_dt      # m per control step
         self.mouse_max_speed = max(cfg.mouse_speed, cfg.mouse_wander_speed) * cfg.control_dt
-        self.mj_model = build_model(SceneParams(
+        #: What the MJCF scene is composed from (``scene.build_spec(env.scene_params)``).
+        self.scene_params = SceneParams(
             n, m, cfg.arena_size, cfg.cat_radius, cfg.mouse_radius, cfg.cat_max_speed,
-            cfg.cat_response_time, cfg.control_dt / cfg.substeps))
+            cfg.cat_response_time, cfg.control_dt / cfg.substeps)
+        self.mj_model = build_model(self.scene_params)
         self.ids = layout(self.mj_model, n, m)   # joints/actuators in the documented order
         self.mjx_model = mjx.put_model(self.mj_model)
         self._data0 = mjx.make_data(self.mjx_model)

@@ -126,3 +126,31 @@ def layout(m: mujoco.MjModel, n_cats: int, n_mice: int) -> dict[str, np.ndarray]
     if not np.array_equal(cat_u.ravel(), np.arange(2 * n_cats)) or m.nu != 2 * n_cats:
         raise RuntimeError("composed scene has an unexpected actuator order")
     return {"cat_qpos": cat_q, "mouse_qpos": mouse_q, "cat_ctrl": cat_u}
+
+
+def main(argv: list[str] | None = None) -> int:
+    """Write the composed scene of a task variant to an MJCF file for MuJoCo's viewer.
+
+    ``python -m swarm_bench.envs.catmouse_continuous.scene --out scene.xml n_cats=3``, then
+    ``python -m mujoco.viewer --mjcf scene.xml``. Overrides are the task's, validated.
+    """
+    import argparse
+
+    import swarm_bench
+    from swarm_bench.core.config import parse_cli_overrides
+    from swarm_bench.core.io import atomic_write_text
+
+    p = argparse.ArgumentParser(prog="python -m swarm_bench.envs.catmouse_continuous.scene")
+    p.add_argument("--out", required=True, help="MJCF file to write")
+    p.add_argument("overrides", nargs="*", metavar="key=value", help="task overrides, e.g. n_cats=3")
+    args = p.parse_args(argv)
+    env = swarm_bench.make("catmouse-continuous", **parse_cli_overrides(args.overrides))
+    xml = build_spec(env.scene_params).to_xml()
+    mujoco.MjModel.from_xml_string(xml)  # fail here, not in the viewer, if it does not load
+    atomic_write_text(args.out, xml)
+    print(f"wrote {args.out}: {env.scene_params.n_cats} cats, {env.scene_params.n_mice} mice")
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
