@@ -16,10 +16,10 @@ import warnings
 from pathlib import Path
 from typing import Any
 
-import jax
 import numpy as np
 
 from swarm_bench.baselines.checkpoint import list_checkpoints, load_latest, save_checkpoint
+from swarm_bench.baselines.parallel import Placement, is_writer, place, state_shardings, to_host
 from swarm_bench.baselines.run import (
     build_from_config,
     make_act_fn,
@@ -27,7 +27,14 @@ from swarm_bench.baselines.run import (
     seed_slice,
     state_template,
 )
-from swarm_bench.baselines.train import Setup, fingerprint, seed_keys, vmapped_chunk, vmapped_init
+from swarm_bench.baselines.train import (
+    Setup,
+    fingerprint,
+    seed_keys,
+    vmapped_chunk,
+    vmapped_init,
+    with_placement,
+)
 from swarm_bench.core.io import atomic_write_text
 
 #: Training metrics written to metrics.jsonl (per seed, mean over the chunk's updates).
@@ -149,22 +156,32 @@ def plot_learning_curve(run_dir: Path, rows: list[dict[str, Any]], title: str) -
 
 def start_run(run_dir: Path, run_cfg: dict[str, Any], env, setup: Setup, progress: bool = True,
               log=print) -> Any:
-    """Write ``config.json`` into a fresh ``run_dir`` and train; returns the final TrainState."""
+    """Write ``config.json`` into a fresh ``run_dir`` and train; returns the final TrainState.
+
+    ``setup.placement`` (see :func:`.train.with_placement`) spreads the run over devices.
+    """
     if (run_dir / "config.json").exists():
         raise ValueError(f"{run_dir} already holds a run; use --resume {run_dir} or another --out")
-    run_dir.mkdir(parents=True, exist_ok=True)
-    atomic_write_text(run_dir / "config.json", json.dumps(run_cfg, indent=1) + "\n")
+    if is_writer():
+        run_dir.mkdir(parents=True, exist_ok=True)
+        atomic_write_text(run_dir / "config.json", json.dumps(run_cfg, indent=1) + "\n")
     state = vmapped_init(setup, seed_keys(run_cfg["seeds"]))
     return drive(run_dir, run_cfg, env, setup, state, [], [], progress=progress, log=log)
 
 
-def resume_run(run_dir: Path, progress: bool = True, log=print) -> Any:
-    """Continue a run from its newest checkpoint (or from scratch if it saved none)."""
+def resume_run(run_dir: Path, progress: bool = True, log=print, placement: Placement | None = None) -> Any:
+    """Continue a run from its newest checkpoint (or from scratch if it saved none).
+
+    ``placement`` may differ from the original run's: a checkpoint holds whole arrays.
+    """
     run_cfg = read_run_config(run_dir)
     env, setup = build_from_config(run_cfg)
+    setup = with_placement(setup, placement)
     seeds = run_cfg["seeds"]
     if list_checkpoints(run_dir / "checkpoints"):
-        state, meta, path = load_latest(run_dir / "checkpoints", state_template(setup, seeds))
+        template = state_template(setup, seeds)
+        state, meta, path = load_latest(run_dir / "checkpoints", template)
+        state = place(state, state_shardings(placement or Placement(), template))
         if meta.get("task_config_hash") != run_cfg["task_config_hash"]:
             raise ValueError(f"{path} belongs to another task config; cannot resume")
         update = int(meta["update"])
@@ -201,26 +218,29 @@ def drive(run_dir: Path, run_cfg: dict[str, Any], env, setup: Setup, state: Any,
         n = min(chunk, total - update)
         t = time.time()
         state, metrics = vmapped_chunk(setup, state, n)
-        metrics = jax.device_get(metrics)
+        metrics = to_host(metrics)
         dt = time.time() - t
         prev, update = update, update + n
         sps = n * spu * len(seeds) / max(dt, 1e-9)
         rows.append(_chunk_row(metrics, update, setup, elapsed_before + time.time() - t0, sps))
-        _write_jsonl(run_dir / "metrics.jsonl", rows)
+        writer = is_writer()  # several hosts: only process 0 writes run files
+        if writer:
+            _write_jsonl(run_dir / "metrics.jsonl", rows)
         ret = [v for v in rows[-1]["team_return"] if v is not None]
         bar.set_postfix({"return": f"{np.mean(ret):.2f}" if ret else "n/a", "sps(all seeds)": f"{sps:.3g}"})
         bar.update(n * spu)
         crossed = (update * spu) // eval_every > (prev * spu) // eval_every
         if (crossed or update == total) and run_cfg["eval_episodes"] > 0:
             step = update * spu
-            res = evaluate_params(env, setup, state.params, seeds, run_cfg["eval_episodes"],
+            res = evaluate_params(env, setup, to_host(state.params), seeds, run_cfg["eval_episodes"],
                                   run_cfg["eval_seed"])
             from swarm_bench.evaluation import metric_lists
 
             for s in seeds:
                 history.append({"step": step, "seed": int(s), "metrics": metric_lists(res[s])})
-            _write_jsonl(run_dir / "eval_history.jsonl", history)
-            write_eval(run_dir, run_cfg, env, history)
+            if writer:
+                _write_jsonl(run_dir / "eval_history.jsonl", history)
+                write_eval(run_dir, run_cfg, env, history)
             team = np.array([np.mean(res[s]["team_return"]) for s in seeds])
             msg = (f"eval @ {step} steps: team_return {team.mean():.2f} (seeds {np.round(team, 2).tolist()})")
             if "catch_rate" in res[seeds[0]]:
@@ -228,8 +248,10 @@ def drive(run_dir: Path, run_cfg: dict[str, Any], env, setup: Setup, state: Any,
             bar.write(msg) if progress else log(msg)
         meta = {"update": update, "task_config_hash": run_cfg["task_config_hash"],
                 "algo": run_cfg["algo"], "seeds": seeds}
-        save_checkpoint(ckpt_dir, state, meta)
-        if crossed or update == total:
+        host_state = to_host(state)  # every process joins the gather; process 0 writes
+        if writer:
+            save_checkpoint(ckpt_dir, host_state, meta)
+        if writer and (crossed or update == total):
             plot_learning_curve(run_dir, rows, title)
     bar.close()
     return state

@@ -32,6 +32,7 @@ from flax import struct
 from swarm_bench.baselines.config import AlgoConfig
 from swarm_bench.baselines.gae import gae
 from swarm_bench.baselines.loss import Batch, ppo_loss
+from swarm_bench.baselines.parallel import Placement, constrain_minibatch, place, replicated, state_shardings
 from swarm_bench.baselines.policy import ActorCritic, make_actor_critic
 from swarm_bench.baselines.rollout import EnvCarry, Transition, rollout
 from swarm_bench.core.wrappers import AutoReset, Batched
@@ -47,6 +48,8 @@ class Setup:
         cfg: the algorithm config.
         num_updates: updates of the whole run (``ceil(total_steps / batch_size)``).
         tx: the optax optimiser (grad-norm clip + Adam, optionally annealed).
+        placement: devices the run is spread over (:mod:`.parallel`); ``None`` is the
+            default single device. It changes where arrays live, never the arithmetic.
     """
 
     env: Any
@@ -54,6 +57,7 @@ class Setup:
     cfg: AlgoConfig
     num_updates: int
     tx: optax.GradientTransformation
+    placement: Placement | None = None
 
     @property
     def steps_per_update(self) -> int:
@@ -132,6 +136,8 @@ def epoch_step(setup: Setup, carry: tuple[dict, Any, jax.Array],
     perm = jax.random.permutation(k_perm, n)
     mb = setup.cfg.num_minibatches
     shuffled = jax.tree.map(lambda x: jnp.take(x, perm, axis=0).reshape((mb, n // mb) + x.shape[1:]), batch)
+    # Data parallel: every device computes the loss of its share of each minibatch.
+    shuffled = constrain_minibatch(setup.placement, shuffled)
     (params, opt_state), stats = jax.lax.scan(
         functools.partial(minibatch_step, setup), (params, opt_state), shuffled)
     return (params, opt_state, key), stats
@@ -200,7 +206,8 @@ def fingerprint(setup: Setup) -> tuple:
         chain.append(type(env).__name__)
         env = getattr(env, "__dict__", {}).get("env")
     ident = setup.env.config_hash or id(setup.env)
-    return (tuple(chain), setup.env.task_id, ident, setup.policy.algo, setup.cfg, setup.num_updates)
+    return (tuple(chain), setup.env.task_id, ident, setup.policy.algo, setup.cfg, setup.num_updates,
+            setup.placement)
 
 
 _JITTED: dict[tuple, Callable] = {}
@@ -211,11 +218,35 @@ def _jitted(setup: Setup, what: str, num: int = 0) -> Callable:
     if key not in _JITTED:
         if len(_JITTED) > 64:  # bound the cache in long-lived processes
             _JITTED.clear()
-        if what == "init":
-            _JITTED[key] = jax.jit(jax.vmap(functools.partial(init, setup)))
+        init_fn = jax.vmap(functools.partial(init, setup))
+        chunk_fn = jax.vmap(functools.partial(train_chunk, setup, num=num))
+        if setup.placement is None or setup.placement.mesh is None:
+            _JITTED[key] = jax.jit(init_fn if what == "init" else chunk_fn)
         else:
-            _JITTED[key] = jax.jit(jax.vmap(functools.partial(train_chunk, setup, num=num)))
+            # Shardings need the TrainState structure: take it from one (abstract) seed.
+            template = jax.eval_shape(init_fn, jax.eval_shape(lambda: seed_keys([0])))
+            shard = state_shardings(setup.placement, template)
+            if what == "init":
+                # Initialise on one device, then scatter: an SPMD-partitioned reset hung on
+                # simulated CPU devices (jaxlib 0.10.2), and initialisation is cheap.
+                one = jax.jit(init_fn)
+                _JITTED[key] = lambda keys: place(one(keys), shard)
+            else:
+                _JITTED[key] = jax.jit(chunk_fn, in_shardings=(shard,),
+                                       out_shardings=(shard, replicated(setup.placement)))
     return _JITTED[key]
+
+
+def with_placement(setup: Setup, placement: Placement | None) -> Setup:
+    """``setup`` spread over ``placement``'s devices (checks that the batch splits evenly)."""
+    if placement is not None and placement.mesh is not None and placement.split == "envs":
+        n = placement.num_devices
+        if setup.cfg.num_envs % n or (setup.cfg.batch_size // setup.cfg.num_minibatches) % n:
+            raise ValueError(
+                f"num_envs={setup.cfg.num_envs} and the minibatch size "
+                f"{setup.cfg.batch_size // setup.cfg.num_minibatches} must both be multiples of "
+                f"--devices {n}; change num_envs/num_minibatches or --devices")
+    return dataclasses.replace(setup, placement=placement)
 
 
 def vmapped_init(setup: Setup, keys: jax.Array) -> TrainState:

@@ -16,6 +16,7 @@ _COMMANDS = {
     "bench": ("swarm_bench.bench", "measure env-steps/s of a task per batch size"),
     "train": ("swarm_bench.train_cli", "train a baseline on a task"),
     "eval": ("swarm_bench.eval_cli", "evaluate a run directory or a scripted policy"),
+    "leaderboard": ("swarm_bench.leaderboard.cli", "validate, submit, verify and build leaderboard entries"),
 }
 
 

@@ -114,12 +114,19 @@ def _run_scripted(args: argparse.Namespace) -> tuple[dict[str, Any], str]:
     return obj, path
 
 
-def _run_dir(args: argparse.Namespace) -> tuple[dict[str, Any], str]:
+def evaluate_run_dir(run_dir: str | os.PathLike, episodes: int = 1000, eval_seed: int = 0,
+                     gamma: float = 0.99, batch_size: int | None = None) -> dict[str, Any]:
+    """Evaluate the latest checkpoint of every seed of a run directory (what ``eval RUN_DIR`` does).
+
+    Every seed runs the same ``episodes`` episodes of evaluation key set ``eval_seed``.
+    Returns a dict with ``run_cfg`` (config.json), ``env``, ``params_by_seed``,
+    ``step`` (env steps per seed the checkpoint was trained for), ``algo``,
+    ``task_id``, ``config_hash`` and ``results`` (``{seed: evaluate() result}``, NumPy
+    arrays over episodes). Writes nothing. ``ValueError`` for a missing or broken run.
+    """
     from swarm_bench import evaluation
 
-    run_dir = args.target
-    if args.overrides:
-        raise ValueError("task overrides are only accepted with --policy; a run directory fixes its task")
+    run_dir = os.fspath(run_dir)
     if not os.path.isdir(run_dir):
         raise ValueError(
             f"{run_dir!r} is not a directory. Give a run directory written by 'swarm-bench train', "
@@ -141,17 +148,37 @@ def _run_dir(args: argparse.Namespace) -> tuple[dict[str, Any], str]:
     env, act_fn, params_by_seed, step = load_policy(run_dir)
     if not params_by_seed:
         raise ValueError(f"{run_dir!r} holds no trained parameters (no seeds)")
-    runner = evaluation.make_evaluator(env, act_fn, gamma=args.gamma, batch_size=args.batch_size)
-    keys = evaluation.eval_keys(args.eval_seed, args.episodes)
-    algo = _algo_name(run_cfg, run_dir)
-    task_id = str(run_cfg.get("task_id") or run_cfg.get("task") or env.task_id)
-    config_hash = getattr(env, "config_hash", "")
+    runner = evaluation.make_evaluator(env, act_fn, gamma=gamma, batch_size=batch_size)
+    keys = evaluation.eval_keys(eval_seed, episodes)
+    results = {int(seed): runner(params, keys) for seed, params in sorted(params_by_seed.items())}
+    return {
+        "run_cfg": run_cfg,
+        "env": env,
+        "params_by_seed": params_by_seed,
+        "step": int(step),
+        "algo": _algo_name(run_cfg, run_dir),
+        "task_id": str(run_cfg.get("task_id") or run_cfg.get("task") or env.task_id),
+        "config_hash": getattr(env, "config_hash", ""),
+        "results": results,
+    }
+
+
+def _run_dir(args: argparse.Namespace) -> tuple[dict[str, Any], str]:
+    from swarm_bench import evaluation
+
+    run_dir = args.target
+    if args.overrides:
+        raise ValueError("task overrides are only accepted with --policy; a run directory fixes its task")
+    ev = evaluate_run_dir(run_dir, episodes=args.episodes, eval_seed=args.eval_seed, gamma=args.gamma,
+                          batch_size=args.batch_size)
+    env, run_cfg, step, params_by_seed = ev["env"], ev["run_cfg"], ev["step"], ev["params_by_seed"]
+    algo, task_id, config_hash = ev["algo"], ev["task_id"], ev["config_hash"]
     path = os.path.join(run_dir, "eval.json")
     earlier = _earlier_steps(path, task_id, algo, config_hash, args)
     results = {}
-    for seed, params in sorted(params_by_seed.items()):
-        results[int(seed)] = dict(earlier.get(int(seed), {}))
-        results[int(seed)][int(step)] = runner(params, keys)
+    for seed, res in ev["results"].items():
+        results[seed] = dict(earlier.get(seed, {}))
+        results[seed][step] = res
     meta = {
         "source": "run_dir",
         "run_dir": os.path.abspath(run_dir),

@@ -190,3 +190,267 @@ def probability_of_improvement(x_per_seed: Sequence[Any], y_per_seed: Sequence[A
     gt = (xs[:, None] > ys[None, :]).mean()
     eq = (xs[:, None] == ys[None, :]).mean()
     return float(gt + 0.5 * eq)
+
+
+# ---------------------------------------------------------------------------------------
+# Suite-level statistics over a [n_runs, n_tasks] score matrix (the leaderboard).
+#
+# These follow rliable (Agarwal et al., 2021, "Deep RL at the edge of the statistical
+# precipice") exactly, in NumPy only, so the leaderboard build needs neither rliable nor
+# arch at run time; ``tests/test_leaderboard_stats.py`` checks them against rliable.
+#
+# - ``scores[n, m]`` is the (normalised) score of run ``n`` on task ``m``: one value per
+#   training seed, not per episode.
+# - The **stratified bootstrap** (rliable's ``StratifiedBootstrap``) resamples runs with
+#   replacement independently inside every task: replicate ``b`` uses
+#   ``scores[idx[b, n, m], m]`` with ``idx[b, :, m]`` drawn uniformly from ``0..n_runs-1``.
+#   Tasks are kept (no task bootstrap): the interval answers "what if we reran the seeds
+#   on this task set?".
+# - Intervals are percentile intervals (``numpy.quantile``, linear interpolation, the
+#   same as arch's ``np.percentile``) at level ``1 - alpha``.
+# - Every draw comes from ``numpy.random.default_rng(seed)``: the same inputs and seed give
+#   the same interval, bit for bit.
+# ---------------------------------------------------------------------------------------
+
+#: Bootstrap replicates for the suite-level intervals unless told otherwise.
+DEFAULT_N_BOOT_SUITE = 10_000
+
+
+def normalise(returns: Any, random_score: float, reference_score: float) -> np.ndarray | float:
+    """Normalised score ``(x - random_score) / (reference_score - random_score)``.
+
+    ``returns`` is a scalar or array of raw returns (any shape); the result has the same
+    shape (a float for a scalar). 0 means "as good as the random policy", 1 means "as good
+    as the reference policy". The two anchors are fixed per board (never derived from the
+    entries), so one entry's score never depends on another entry.
+    """
+    r, ref = float(random_score), float(reference_score)
+    if not (np.isfinite(r) and np.isfinite(ref)):
+        raise ValueError(f"random_score and reference_score must be finite, got {r} and {ref}")
+    if ref == r:
+        raise ValueError(
+            f"reference_score equals random_score ({r}); the normalisation is undefined. "
+            "Pick a reference policy that scores differently from the random policy."
+        )
+    x = np.asarray(returns, dtype=np.float64)
+    out = (x - r) / (ref - r)
+    return float(out) if out.ndim == 0 else out
+
+
+def _as_score_matrix(scores: Any, name: str = "scores") -> np.ndarray:
+    """Validate a ``[n_runs, n_tasks]`` matrix of finite scores; return it as float64."""
+    a = np.asarray(scores, dtype=np.float64)
+    if a.ndim != 2:
+        raise ValueError(
+            f"{name} must be a 2-D [n_runs, n_tasks] matrix, got shape {a.shape}; "
+            "for a single task pass x[:, None]"
+        )
+    if a.shape[0] < 1 or a.shape[1] < 1:
+        raise ValueError(f"{name} needs at least one run and one task, got shape {a.shape}")
+    if not np.all(np.isfinite(a)):
+        raise ValueError(f"{name} has NaN or inf values; statistics need finite scores")
+    return a
+
+
+def _check_boot_args(n_boot: int, alpha: float) -> None:
+    if not 0.0 < alpha < 1.0:
+        raise ValueError(f"alpha must be in (0, 1), got {alpha}")
+    if int(n_boot) != n_boot or n_boot < 1:
+        raise ValueError(f"n_boot must be a positive integer, got {n_boot}")
+
+
+def aggregate_iqm(scores: Any) -> float:
+    """Interquartile mean over all run x task scores of a ``[n_runs, n_tasks]`` matrix.
+
+    Equals rliable's ``metrics.aggregate_IQM``: ``scipy.stats.trim_mean(scores, 0.25,
+    axis=None)`` (pool all ``n_runs * n_tasks`` values, drop ``floor(25%)`` at each end,
+    average the rest).
+    """
+    return float(iqm(_as_score_matrix(scores), axis=None))
+
+
+def per_task_iqm(scores: Any) -> np.ndarray:
+    """IQM over the runs of each task separately: ``[n_runs, n_tasks] -> [n_tasks]``."""
+    return np.atleast_1d(iqm(_as_score_matrix(scores), axis=0))
+
+
+def stratified_bootstrap_indices(rng: np.random.Generator, n_runs: int, n_tasks: int,
+                                 n_boot: int) -> np.ndarray:
+    """Run indices ``[n_boot, n_runs, n_tasks]`` of a stratified bootstrap.
+
+    ``idx[b, :, m]`` are ``n_runs`` draws with replacement from ``0..n_runs-1``, independent
+    for every task ``m`` and replicate ``b`` (rliable's ``StratifiedBootstrap``).
+    """
+    return rng.integers(0, n_runs, size=(n_boot, n_runs, n_tasks))
+
+
+def _stratified_replicates(scores: np.ndarray, stat: Callable[[np.ndarray], np.ndarray],
+                           n_boot: int, rng: np.random.Generator) -> np.ndarray:
+    """``stat`` over ``n_boot`` stratified resamples of ``scores``: ``[n_boot, ...]``.
+
+    ``stat`` maps a batch ``[b, n_runs, n_tasks]`` to ``[b, ...]``. Replicates are drawn in
+    chunks (bounded memory); the chunking does not change the random stream.
+    """
+    n_runs, n_tasks = scores.shape
+    task_idx = np.arange(n_tasks)
+    chunk = max(1, _CHUNK_ELEMENTS // (n_runs * n_tasks))
+    out = []
+    for start in range(0, n_boot, chunk):
+        b = min(chunk, n_boot - start)
+        idx = stratified_bootstrap_indices(rng, n_runs, n_tasks, b)
+        out.append(np.asarray(stat(scores[idx, task_idx])))
+    return np.concatenate(out, axis=0)
+
+
+def _percentile_interval(reps: np.ndarray, alpha: float) -> tuple[np.ndarray, np.ndarray]:
+    lo, hi = np.quantile(reps, [alpha / 2.0, 1.0 - alpha / 2.0], axis=0)
+    return lo, hi
+
+
+def _batched_iqm_all(batch: np.ndarray) -> np.ndarray:
+    return iqm(batch.reshape(batch.shape[0], -1), axis=-1)
+
+
+def _batched_iqm_tasks(batch: np.ndarray) -> np.ndarray:
+    return iqm(batch, axis=1)
+
+
+def aggregate_iqm_ci(scores: Any, n_boot: int = DEFAULT_N_BOOT_SUITE, seed: int = 0,
+                     alpha: float = 0.05) -> dict[str, Any]:
+    """Aggregate and per-task IQM of a ``[n_runs, n_tasks]`` matrix with stratified intervals.
+
+    Returns a JSON-ready dict:
+        ``iqm``: :func:`aggregate_iqm` of ``scores`` (float);
+        ``ci``: ``[low, high]`` stratified-bootstrap percentile interval of it (level
+        ``1 - alpha``);
+        ``task_iqm``: ``[n_tasks]`` list, :func:`per_task_iqm`;
+        ``task_ci``: ``[n_tasks]`` list of ``[low, high]``: each task's interval from the
+        same replicates (inside one task the stratified bootstrap is the ordinary run
+        bootstrap);
+        ``n_runs``, ``n_tasks``, ``n_boot``, ``seed``, ``alpha``.
+    """
+    a = _as_score_matrix(scores)
+    _check_boot_args(n_boot, alpha)
+    rng = np.random.default_rng(seed)
+
+    def stat(batch: np.ndarray) -> np.ndarray:
+        return np.concatenate([_batched_iqm_all(batch)[:, None], _batched_iqm_tasks(batch)], axis=1)
+
+    reps = _stratified_replicates(a, stat, int(n_boot), rng)
+    lo, hi = _percentile_interval(reps, alpha)
+    task_iqm = per_task_iqm(a)
+    return {
+        "iqm": aggregate_iqm(a),
+        "ci": [float(lo[0]), float(hi[0])],
+        "task_iqm": [float(v) for v in task_iqm],
+        "task_ci": [[float(lo[i + 1]), float(hi[i + 1])] for i in range(a.shape[1])],
+        "n_runs": int(a.shape[0]),
+        "n_tasks": int(a.shape[1]),
+        "n_boot": int(n_boot),
+        "seed": int(seed),
+        "alpha": float(alpha),
+    }
+
+
+def _batched_poi(x: np.ndarray, y: np.ndarray) -> np.ndarray:
+    """P(X > Y) per replicate: ``x [b, n, T]``, ``y [b, m, T]`` -> ``[b]`` (mean over tasks)."""
+    gt = (x[:, :, None, :] > y[:, None, :, :]).mean(axis=(1, 2))
+    eq = (x[:, :, None, :] == y[:, None, :, :]).mean(axis=(1, 2))
+    return (gt + 0.5 * eq).mean(axis=-1)
+
+
+def average_probability_of_improvement(scores_x: Any, scores_y: Any) -> float:
+    """P(X > Y) averaged over tasks, for ``[n_x, n_tasks]`` and ``[n_y, n_tasks]`` scores.
+
+    Per task ``m``: ``P_m = (1 / (n_x n_y)) sum_ij ([x_im > y_jm] + 0.5 [x_im == y_jm])``,
+    the Mann-Whitney U statistic of X over Y divided by ``n_x n_y``: the chance that a
+    random run of X beats a random run of Y on that task (ties count half). Returns the
+    mean of ``P_m`` over tasks, as rliable's ``metrics.probability_of_improvement``. 0.5
+    means no difference; 1 means every run of X beats every run of Y on every task.
+    """
+    x = _as_score_matrix(scores_x, "scores_x")
+    y = _as_score_matrix(scores_y, "scores_y")
+    if x.shape[1] != y.shape[1]:
+        raise ValueError(
+            f"scores_x has {x.shape[1]} tasks but scores_y has {y.shape[1]}; "
+            "both need one column per task, in the same order"
+        )
+    return float(_batched_poi(x[None], y[None])[0])
+
+
+def average_probability_of_improvement_ci(scores_x: Any, scores_y: Any,
+                                          n_boot: int = DEFAULT_N_BOOT_SUITE, seed: int = 0,
+                                          alpha: float = 0.05) -> dict[str, Any]:
+    """:func:`average_probability_of_improvement` with a stratified-bootstrap interval.
+
+    X's and Y's runs are resampled independently, each inside every task (rliable's
+    ``StratifiedIndependentBootstrap``). Returns ``{"p": float, "ci": [low, high],
+    "n_boot", "seed", "alpha"}``.
+    """
+    x = _as_score_matrix(scores_x, "scores_x")
+    y = _as_score_matrix(scores_y, "scores_y")
+    p = average_probability_of_improvement(x, y)
+    _check_boot_args(n_boot, alpha)
+    rng = np.random.default_rng(seed)
+    n_tasks = x.shape[1]
+    task_idx = np.arange(n_tasks)
+    per_rep = x.shape[0] * y.shape[0] * n_tasks
+    chunk = max(1, _CHUNK_ELEMENTS // per_rep)
+    reps = []
+    for start in range(0, int(n_boot), chunk):
+        b = min(chunk, int(n_boot) - start)
+        ix = stratified_bootstrap_indices(rng, x.shape[0], n_tasks, b)
+        iy = stratified_bootstrap_indices(rng, y.shape[0], n_tasks, b)
+        reps.append(_batched_poi(x[ix, task_idx], y[iy, task_idx]))
+    lo, hi = _percentile_interval(np.concatenate(reps), alpha)
+    return {"p": p, "ci": [float(lo), float(hi)], "n_boot": int(n_boot), "seed": int(seed),
+            "alpha": float(alpha)}
+
+
+def _as_taus(taus: Any) -> np.ndarray:
+    t = np.asarray(taus, dtype=np.float64).reshape(-1)
+    if t.size == 0 or not np.all(np.isfinite(t)):
+        raise ValueError("taus must be a non-empty 1-D array of finite thresholds")
+    return t
+
+
+def performance_profile(scores: Any, taus: Any) -> np.ndarray:
+    """Score distribution: fraction of all run x task scores strictly above each ``tau``.
+
+    ``scores [n_runs, n_tasks]``, ``taus [n_tau]`` -> ``[n_tau]`` in ``[0, 1]``, as rliable's
+    ``create_performance_profile`` with ``use_score_distribution=True``.
+    """
+    a = _as_score_matrix(scores)
+    t = _as_taus(taus)
+    return (a.reshape(-1)[:, None] > t[None, :]).mean(axis=0)
+
+
+def performance_profile_ci(scores: Any, taus: Any, n_boot: int = DEFAULT_N_BOOT_SUITE,
+                           seed: int = 0, alpha: float = 0.05) -> dict[str, Any]:
+    """:func:`performance_profile` with pointwise stratified-bootstrap bands.
+
+    Returns ``{"taus": [n_tau], "profile": [n_tau], "low": [n_tau], "high": [n_tau],
+    "n_boot", "seed", "alpha"}`` (lists of floats): at every ``tau`` the percentile interval
+    of the fraction above ``tau`` over stratified resamples of the runs.
+    """
+    a = _as_score_matrix(scores)
+    t = _as_taus(taus)
+    _check_boot_args(n_boot, alpha)
+    rng = np.random.default_rng(seed)
+
+    def stat(batch: np.ndarray) -> np.ndarray:
+        flat = batch.reshape(batch.shape[0], -1)
+        # One vectorised pass per threshold keeps memory at [b, n_runs * n_tasks].
+        return np.stack([(flat > tau).mean(axis=1) for tau in t], axis=1)
+
+    reps = _stratified_replicates(a, stat, int(n_boot), rng)
+    lo, hi = _percentile_interval(reps, alpha)
+    return {
+        "taus": [float(v) for v in t],
+        "profile": [float(v) for v in performance_profile(a, t)],
+        "low": [float(v) for v in lo],
+        "high": [float(v) for v in hi],
+        "n_boot": int(n_boot),
+        "seed": int(seed),
+        "alpha": float(alpha),
+    }

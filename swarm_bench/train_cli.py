@@ -49,6 +49,17 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--eval-episodes", type=int, default=100,
                    help="deterministic evaluation episodes per seed (default 100; 0 disables)")
     p.add_argument("--no-progress", action="store_true", help="no progress bar (log lines only)")
+    g = p.add_argument_group("devices and hosts (data parallel; see docs/usage.md)")
+    g.add_argument("--devices", type=int, default=None,
+                   help="spread the run over the first N devices (default: all devices of all hosts)")
+    g.add_argument("--split", default="envs", choices=("envs", "seeds"),
+                   help="what is split across devices: each seed's env batch (default) or whole seeds")
+    g.add_argument("--coordinator", default=None, metavar="HOST:PORT",
+                   help="multi-host: address of process 0 (or SWARM_BENCH_COORDINATOR)")
+    g.add_argument("--num-processes", type=int, default=None,
+                   help="multi-host: number of processes, one per host (or SWARM_BENCH_NUM_PROCESSES)")
+    g.add_argument("--process-id", type=int, default=None,
+                   help="multi-host: this process's index (or SWARM_BENCH_PROCESS_ID)")
 
 
 def split_overrides(task: str, items: dict[str, Any], algo: str) -> tuple[dict[str, Any], dict[str, Any]]:
@@ -89,6 +100,8 @@ def split_overrides(task: str, items: dict[str, Any], algo: str) -> tuple[dict[s
 
 
 def _check_args(args: argparse.Namespace) -> None:
+    if args.devices is not None and args.devices < 1:
+        raise ValueError(f"--devices must be >= 1, got {args.devices}")
     if args.resume is not None:
         if args.task is not None or args.overrides:
             raise ValueError("--resume DIR takes its task, algorithm and overrides from DIR/config.json; "
@@ -116,7 +129,7 @@ def prepare(args: argparse.Namespace):
     from swarm_bench.baselines.config import ALGORITHMS, algo_config
     from swarm_bench.baselines.driver import default_eval_every
     from swarm_bench.baselines.run import make_run_config
-    from swarm_bench.baselines.train import make_setup
+    from swarm_bench.baselines.train import make_setup, with_placement
     from swarm_bench.core.config import parse_cli_overrides
     from swarm_bench.registry import resolve
 
@@ -129,17 +142,32 @@ def prepare(args: argparse.Namespace):
     env = swarm_bench.make(spec.task_id, belief=belief, **task_ov)
     setup = make_setup(env, args.algo, cfg, args.steps)
     seeds = list(range(args.seed, args.seed + args.seeds))
+    setup = with_placement(setup, _placement(args, cfg.num_envs, len(seeds)))
     eval_every = args.eval_every or default_eval_every(args.steps)
     run_cfg = make_run_config(spec.task_id, task_ov, args.algo, cfg, seeds, args.steps, eval_every,
                               args.eval_episodes, belief, setup)
     stamp = time.strftime("%Y%m%d-%H%M%S")
     run_dir = Path(args.out) if args.out else Path("runs") / f"{spec.task_id}-{args.algo}-{stamp}"
+    # Where it ran, for the record (not part of the config hash: placement never changes
+    # the arithmetic beyond floating-point reassociation).
+    run_cfg["placement"] = {"devices": setup.placement.num_devices, "split": setup.placement.split,
+                            "processes": jax.process_count()}
     return run_dir, run_cfg, env, setup
+
+
+def _placement(args: argparse.Namespace, num_envs: int | None, num_seeds: int | None):
+    from swarm_bench.baselines.parallel import make_placement
+
+    return make_placement(args.devices, args.split, num_envs=num_envs, num_seeds=num_seeds)
 
 
 def run(args: argparse.Namespace) -> int:
     """Train (or resume) and print where the run directory is."""
     _check_args(args)
+    from swarm_bench.baselines.parallel import initialize_distributed
+
+    # Before anything touches a device: a multi-host run must see every host's devices.
+    initialize_distributed(args.coordinator, args.num_processes, args.process_id)
     from swarm_bench.baselines.driver import resume_run, start_run
 
     progress = not args.no_progress
@@ -147,7 +175,12 @@ def run(args: argparse.Namespace) -> int:
         run_dir = Path(args.resume)
         if not run_dir.is_dir():
             raise ValueError(f"--resume {run_dir}: no such run directory")
-        resume_run(run_dir, progress=progress)
+        from swarm_bench.baselines.run import read_run_config
+
+        run_cfg = read_run_config(run_dir)
+        seeds = len(run_cfg["seeds"])
+        resume_run(run_dir, progress=progress,
+                   placement=_placement(args, run_cfg["algo_config"].get("num_envs"), seeds))
     else:
         run_dir, run_cfg, env, setup = prepare(args)
         print(f"training {run_cfg['algo']} on {run_cfg['task_id']} (hash {run_cfg['task_config_hash']}), "

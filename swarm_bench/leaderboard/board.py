@@ -1,0 +1,307 @@
+"""Leaderboard boards: ``leaderboard/boards/<name>.toml``, loaded and strictly checked.
+
+A board fixes what a submission is compared on: its tasks (with their config hashes and
+env-step budgets), the evaluation protocol, the minimum number of seeds, the accepted
+swarm-bench versions and the fixed normalisation references
+``score = (x - random) / (reference - random)``. See ``docs/leaderboard.md`` and the
+board file itself for the meaning of each field.
+
+:func:`load_board` rejects anything unexpected (unknown or missing keys, wrong types,
+bad names, ``reference == random``, duplicate tasks) with a ``ValueError`` that names
+the key and the fix, so a typo in a board file never silently changes a ranking.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+import os
+import re
+import tomllib
+from pathlib import Path
+from typing import Any
+
+#: Board names, method slugs and reference names: lowercase words joined by single hyphens.
+SLUG_RE = re.compile(r"^[a-z0-9]+(-[a-z0-9]+)*$")
+#: Versioned task ids, e.g. ``catmouse-grid-v0``.
+TASK_ID_RE = re.compile(r"^[a-z0-9]+(-[a-z0-9]+)*-v[0-9]+$")
+#: Task config hashes (``swarm_bench.registry.config_hash`` writes 12 hex digits).
+CONFIG_HASH_RE = re.compile(r"^[0-9a-f]{12,64}$")
+#: Submission folder names ``<yyyymmdd>_<slug>``.
+SUBMISSION_DIR_RE = re.compile(r"^(?P<date>[0-9]{8})_(?P<slug>[a-z0-9]+(-[a-z0-9]+)*)$")
+#: The only metric boards rank by (what eval.json's ``team_return`` holds).
+METRICS = ("team_return",)
+
+
+@dataclasses.dataclass(frozen=True)
+class Reference:
+    """Normalisation of one task: ``score = (x - random) / (reference - random)``."""
+
+    random: float
+    reference: float
+    reference_name: str
+
+
+@dataclasses.dataclass(frozen=True)
+class BoardTask:
+    """One task of a board: id, config hash, env-step budget per seed, references."""
+
+    id: str
+    config_hash: str
+    env_steps: int
+    reference: Reference
+
+
+@dataclasses.dataclass(frozen=True)
+class Protocol:
+    """Evaluation protocol: episodes per seed on ``eval_keys(eval_seed, episodes_per_seed)``."""
+
+    episodes_per_seed: int
+    eval_seed: int
+    verify_tolerance: float
+
+
+@dataclasses.dataclass(frozen=True)
+class Board:
+    """A loaded, validated board (see the module docstring)."""
+
+    name: str
+    version: int
+    description: str
+    metric: str
+    metric_doc: str
+    min_seeds: int
+    swarm_bench_versions: tuple[str, ...]
+    baseline_submissions: tuple[str, ...]
+    protocol: Protocol
+    tasks: tuple[BoardTask, ...]
+    source: str = ""
+
+    @property
+    def task_ids(self) -> tuple[str, ...]:
+        """Task ids in board order."""
+        return tuple(t.id for t in self.tasks)
+
+    def task(self, task_id: str) -> BoardTask:
+        """The :class:`BoardTask` with id ``task_id``; ``KeyError`` when not on the board."""
+        for t in self.tasks:
+            if t.id == task_id:
+                return t
+        raise KeyError(task_id)
+
+
+# --- where boards live ---------------------------------------------------------------
+
+def repo_root() -> Path | None:
+    """The swarm-bench checkout holding ``leaderboard/boards``, or None.
+
+    Looks beside the package first (source checkout / editable install), then in the
+    current directory and its parents (an installed wheel run inside a checkout).
+    """
+    here = Path(__file__).resolve().parents[2]
+    cwd = Path.cwd().resolve()
+    for c in (here, cwd, *cwd.parents):
+        if (c / "leaderboard" / "boards").is_dir():
+            return c
+    return None
+
+
+def boards_dir() -> Path:
+    """Folder of the board TOML files (``<repo>/leaderboard/boards``); ``ValueError`` if none."""
+    root = repo_root()
+    if root is None:
+        raise ValueError("cannot find leaderboard/boards: run inside a swarm-bench checkout, or give the "
+                         "path of a board .toml file instead of its name")
+    return root / "leaderboard" / "boards"
+
+
+def submissions_dir() -> Path:
+    """Default folder of submissions (``<repo>/leaderboard/submissions``; may not exist yet)."""
+    return boards_dir().parent / "submissions"
+
+
+def board_names() -> list[str]:
+    """Names of the boards in :func:`boards_dir`, sorted."""
+    return sorted(p.stem for p in boards_dir().glob("*.toml"))
+
+
+# --- loading -------------------------------------------------------------------------
+
+def load_board(path_or_name: str | os.PathLike) -> Board:
+    """Load and validate a board from a ``.toml`` path or by name (``"swarm-300k"``).
+
+    A name is looked up in :func:`boards_dir`. Raises ``ValueError`` naming the problem
+    and the fix for an unknown board, invalid TOML or any invalid field.
+    """
+    text = os.fspath(path_or_name)
+    path = Path(text)
+    if not (text.endswith(".toml") or os.sep in text or "/" in text):
+        if not SLUG_RE.match(text):
+            raise ValueError(f"board name {text!r} is not valid: use lowercase letters, digits and "
+                             "single hyphens, or give the path of a .toml file")
+        path = boards_dir() / f"{text}.toml"
+        if not path.is_file():
+            raise ValueError(f"unknown board {text!r}; known boards: {', '.join(board_names()) or 'none'} "
+                             f"(in {boards_dir()})")
+    if not path.is_file():
+        raise ValueError(f"board file {path} does not exist")
+    try:
+        raw = tomllib.loads(path.read_text(encoding="utf-8"))
+    except (tomllib.TOMLDecodeError, UnicodeDecodeError) as exc:
+        raise ValueError(f"board file {path} is not valid TOML ({exc}); fix its syntax") from None
+    board = parse_board(raw, source=str(path))
+    if path.stem != board.name:
+        raise ValueError(f"board file {path} declares name {board.name!r}; rename the file to "
+                         f"{board.name}.toml or fix its name so lookups by name find it")
+    return board
+
+
+_TOP_REQUIRED = ("name", "version", "description", "metric", "min_seeds", "swarm_bench_versions",
+                 "protocol", "tasks")
+_TOP_OPTIONAL = ("metric_doc", "baseline_submissions")
+_PROTOCOL_KEYS = ("episodes_per_seed", "eval_seed", "verify_tolerance")
+_TASK_KEYS = ("id", "config_hash", "env_steps", "reference")
+_REFERENCE_KEYS = ("random", "reference", "reference_name")
+
+
+def _keys(obj: Any, where: str, required: tuple[str, ...], optional: tuple[str, ...] = ()) -> dict:
+    if not isinstance(obj, dict):
+        raise ValueError(f"{where}: expected a table, got {type(obj).__name__}")
+    unknown = sorted(set(obj) - set(required) - set(optional))
+    if unknown:
+        raise ValueError(f"{where}: unknown key(s) {unknown}; valid keys: {sorted(required + optional)}")
+    missing = [k for k in required if k not in obj]
+    if missing:
+        raise ValueError(f"{where}: missing key(s) {missing}; add them")
+    return obj
+
+
+def _int(v: Any, where: str, lo: int) -> int:
+    if isinstance(v, bool) or not isinstance(v, int):
+        raise ValueError(f"{where}: expected an integer, got {v!r}")
+    if v < lo:
+        raise ValueError(f"{where}: must be >= {lo}, got {v}")
+    return v
+
+
+def _float(v: Any, where: str) -> float:
+    if isinstance(v, bool) or not isinstance(v, int | float) or not math.isfinite(v):
+        raise ValueError(f"{where}: expected a finite number, got {v!r}")
+    return float(v)
+
+
+def _str(v: Any, where: str, pattern: re.Pattern[str] | None = None, what: str = "") -> str:
+    if not isinstance(v, str) or not v.strip():
+        raise ValueError(f"{where}: expected a non-empty string, got {v!r}")
+    if pattern is not None and not pattern.match(v):
+        raise ValueError(f"{where}: {v!r} is not a valid {what} (must match {pattern.pattern})")
+    return v
+
+
+def parse_board(raw: dict[str, Any], source: str = "<board>") -> Board:
+    """Validate a parsed board TOML object and build a :class:`Board` (``ValueError`` if invalid)."""
+    _keys(raw, source, _TOP_REQUIRED, _TOP_OPTIONAL)
+    w = lambda k: f"{source}: {k}"
+    name = _str(raw["name"], w("name"), SLUG_RE, "board name")
+    metric = _str(raw["metric"], w("metric"))
+    if metric not in METRICS:
+        raise ValueError(f"{w('metric')}: unsupported metric {metric!r}; boards rank by {list(METRICS)}")
+    versions = raw["swarm_bench_versions"]
+    if not isinstance(versions, list) or not versions:
+        raise ValueError(f"{w('swarm_bench_versions')}: expected a non-empty list of version strings")
+    versions = [_str(v, w(f"swarm_bench_versions[{i}]")) for i, v in enumerate(versions)]
+    baselines = raw.get("baseline_submissions", [])
+    if not isinstance(baselines, list):
+        raise ValueError(f"{w('baseline_submissions')}: expected a list of submission folder names")
+    for i, b in enumerate(baselines):
+        _str(b, w(f"baseline_submissions[{i}]"), SUBMISSION_DIR_RE,
+             "submission folder name <yyyymmdd>_<slug>")
+    if len(set(baselines)) != len(baselines):
+        raise ValueError(f"{w('baseline_submissions')}: lists a folder twice")
+
+    proto = _keys(raw["protocol"], w("protocol"), _PROTOCOL_KEYS)
+    tol = _float(proto["verify_tolerance"], w("protocol.verify_tolerance"))
+    if tol <= 0:
+        raise ValueError(f"{w('protocol.verify_tolerance')}: must be > 0, got {tol}")
+    episodes = _int(proto["episodes_per_seed"], w("protocol.episodes_per_seed"), 1)
+    protocol = Protocol(episodes_per_seed=episodes,
+                        eval_seed=_int(proto["eval_seed"], w("protocol.eval_seed"), 0),
+                        verify_tolerance=tol)
+
+    if not isinstance(raw["tasks"], list) or not raw["tasks"]:
+        raise ValueError(f"{w('tasks')}: expected at least one [[tasks]] table")
+    tasks = []
+    for i, t in enumerate(raw["tasks"]):
+        tw = lambda k, i=i: w(f"tasks[{i}].{k}")
+        _keys(t, w(f"tasks[{i}]"), _TASK_KEYS)
+        ref = _keys(t["reference"], tw("reference"), _REFERENCE_KEYS)
+        rnd = _float(ref["random"], tw("reference.random"))
+        top = _float(ref["reference"], tw("reference.reference"))
+        if top == rnd:
+            raise ValueError(f"{tw('reference')}: reference == random ({top}) makes the normalised score "
+                             "undefined (division by zero); choose a reference policy that differs "
+                             "from random")
+        tasks.append(BoardTask(
+            id=_str(t["id"], tw("id"), TASK_ID_RE, "versioned task id (name-vN)"),
+            config_hash=_str(t["config_hash"], tw("config_hash"), CONFIG_HASH_RE,
+                             "config hash (lowercase hex)"),
+            env_steps=_int(t["env_steps"], tw("env_steps"), 1),
+            reference=Reference(random=rnd, reference=top,
+                                reference_name=_str(ref["reference_name"], tw("reference.reference_name"),
+                                                    SLUG_RE, "reference name")),
+        ))
+    ids = [t.id for t in tasks]
+    dup = sorted({x for x in ids if ids.count(x) > 1})
+    if dup:
+        raise ValueError(f"{w('tasks')}: task(s) {dup} listed more than once")
+    return Board(
+        name=name,
+        version=_int(raw["version"], w("version"), 1),
+        description=_str(raw["description"], w("description")),
+        metric=metric,
+        metric_doc=_str(raw["metric_doc"], w("metric_doc")).strip() if "metric_doc" in raw else "",
+        min_seeds=_int(raw["min_seeds"], w("min_seeds"), 1),
+        swarm_bench_versions=tuple(versions),
+        baseline_submissions=tuple(baselines),
+        protocol=protocol,
+        tasks=tuple(tasks),
+        source=source,
+    )
+
+
+def installed_config_hash(task_id: str) -> str | None:
+    """``swarm_bench.make(task_id).config_hash`` of the installed task, None if not registered."""
+    return _installed_hash(task_id)
+
+
+def _installed_hash(task_id: str) -> str | None:
+    if task_id not in _HASH_CACHE:
+        import swarm_bench
+        from swarm_bench.registry import task_ids
+
+        _HASH_CACHE[task_id] = swarm_bench.make(task_id).config_hash if task_id in task_ids() else None
+    return _HASH_CACHE[task_id]
+
+
+_HASH_CACHE: dict[str, str | None] = {}
+
+
+def check_installed_hashes(board: Board) -> list[str]:
+    """Messages for every board task whose config hash differs from the installed task's.
+
+    Empty when the installed swarm-bench defines every board task exactly as the board
+    does. A task missing from the registry is reported too.
+    """
+    out = []
+    for t in board.tasks:
+        got = installed_config_hash(t.id)
+        if got is None:
+            out.append(f"board {board.name}: task {t.id} is not registered in this swarm-bench installation "
+                       "(see 'swarm-bench list'); install a swarm-bench version the board accepts "
+                       f"({', '.join(board.swarm_bench_versions)})")
+        elif got != t.config_hash:
+            out.append(f"board {board.name}: task {t.id} has config hash {t.config_hash} on the board but "
+                       f"{got} in this installation; the task definition changed: install a swarm-bench "
+                       f"version the board accepts ({', '.join(board.swarm_bench_versions)}) or bump "
+                       "the board")
+    return out

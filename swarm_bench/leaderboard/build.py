@@ -1,0 +1,169 @@
+"""``swarm-bench leaderboard build``: score every submission of a board and write the site.
+
+Reads ``<submissions>/<yyyymmdd>_<slug>/submission.json`` (+ ``verification.json``) for
+the board, scores them (:mod:`.scoring`) and writes into ``--out``:
+
+- ``index.html``: self-contained page (inline CSS/JS, images as data: URIs, sortable table);
+- ``leaderboard.md``, ``leaderboard.json``, ``leaderboard.csv``;
+- ``aggregate_iqm.png``, ``performance_profiles.png``.
+
+Outputs are deterministic: a rebuild from the same files gives byte-identical outputs
+(fixed bootstrap seed, sorted folders, no timestamps, PNGs without version metadata).
+Everything is rendered in memory first and each file is then replaced atomically, so a
+failing build leaves the previous site untouched. Submitted files are only *read* as
+JSON; no submitted code is imported or run, and JAX is never imported.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+from pathlib import Path
+from typing import Any
+
+from swarm_bench.core.io import atomic_write_bytes
+from swarm_bench.leaderboard import board as board_mod
+from swarm_bench.leaderboard import plots, render, scoring
+from swarm_bench.leaderboard.board import SUBMISSION_DIR_RE, Board
+
+DEFAULT_BOARD = "swarm-300k"
+#: Files a build writes (names inside ``--out``).
+OUTPUT_FILES = ("index.html", "leaderboard.md", "leaderboard.json", "leaderboard.csv",
+                "aggregate_iqm.png", "performance_profiles.png")
+
+
+def add_arguments(p: argparse.ArgumentParser) -> None:
+    """Options of ``swarm-bench leaderboard build``."""
+    p.add_argument("--submissions", default=None, metavar="DIR",
+                   help="folder of submission folders (default: the repository's leaderboard/submissions)")
+    p.add_argument("--out", default=None, metavar="DIR",
+                   help="output folder (default: the repository's site/)")
+    p.add_argument("--board", default=DEFAULT_BOARD, metavar="NAME",
+                   help=f"board name or path of a board .toml (default: {DEFAULT_BOARD})")
+
+
+def _reject_duplicates(pairs: list[tuple[str, Any]]) -> dict[str, Any]:
+    keys = [k for k, _ in pairs]
+    dup = sorted({k for k in keys if keys.count(k) > 1})
+    if dup:
+        raise ValueError(f"duplicate JSON key(s) {dup}")
+    return dict(pairs)
+
+
+def _reject_constant(name: str) -> Any:
+    raise ValueError(f"non-finite number {name} is not valid JSON")
+
+
+def parse_json_bytes(data: bytes, where: str) -> Any:
+    """Strict JSON: UTF-8, no duplicate keys, no NaN/Infinity; ``ValueError`` naming ``where``."""
+    try:
+        return json.loads(data.decode("utf-8"), object_pairs_hook=_reject_duplicates,
+                          parse_constant=_reject_constant)
+    except (UnicodeDecodeError, ValueError) as exc:
+        raise ValueError(f"{where} is not valid JSON ({exc}); fix the file") from None
+
+
+def load_submissions(submissions_dir: str | os.PathLike, board: Board) -> tuple[list[scoring.SubmissionInput],
+                                                                              list[str]]:
+    """Read every submission of ``board`` under ``submissions_dir`` (folders in name order).
+
+    Returns ``(submissions, notes)``: ``notes`` lists folders skipped because they belong
+    to another board and verification files that could not be read (such submissions
+    get the ``reported`` tier). ``ValueError`` for a folder that is not named
+    ``<yyyymmdd>_<slug>``, lacks ``submission.json`` or whose JSON is invalid.
+    """
+    root = Path(submissions_dir)
+    if not root.is_dir():
+        raise ValueError(f"submissions folder {root} does not exist; pass --submissions DIR")
+    subs, notes = [], []
+    for d in sorted(p for p in root.iterdir() if p.is_dir() and not p.name.startswith(".")):
+        if not SUBMISSION_DIR_RE.match(d.name):
+            raise ValueError(f"{d}: submission folders must be named <yyyymmdd>_<slug>; rename it")
+        path = d / "submission.json"
+        if not path.is_file():
+            raise ValueError(f"{d}: no submission.json; remove the folder or add the file")
+        raw = path.read_bytes()
+        data = parse_json_bytes(raw, str(path))
+        if not isinstance(data, dict):
+            raise ValueError(f"{path}: expected a JSON object at the top level")
+        if data.get("board") != board.name:
+            notes.append(f"{d.name}: skipped (board {data.get('board')!r}, not {board.name!r})")
+            continue
+        verification = None
+        vpath = d / "verification.json"
+        if vpath.is_file():
+            try:
+                verification = parse_json_bytes(vpath.read_bytes(), str(vpath))
+            except ValueError as exc:
+                notes.append(f"{d.name}: verification.json ignored ({exc})")
+        tier = scoring.assign_tier(d.name, board, raw, verification)
+        subs.append(scoring.SubmissionInput(folder=d.name, data=data, tier=tier))
+    return subs, notes
+
+
+def build_outputs(board: Board, submissions: list[scoring.SubmissionInput]) -> dict[str, bytes]:
+    """Render every output file in memory: ``{file name: bytes}`` (:data:`OUTPUT_FILES`)."""
+    entries = scoring.score_entries(board, submissions)
+    profiles = scoring.performance_profiles(entries, scoring.profile_taus(entries))
+    agg_png = plots.plot_aggregate(board.name, entries)
+    prof_png = plots.plot_profiles(board.name, entries, profiles)
+    images = {"Aggregate IQM of the normalised score per entry, with 95% stratified bootstrap intervals":
+              agg_png,
+              "Performance profiles: fraction of seed x task normalised scores above each threshold, "
+              "with 95% bands": prof_png}
+    return {
+        "index.html": render.render_html(board, entries, images).encode("utf-8"),
+        "leaderboard.md": render.render_markdown(board, entries).encode("utf-8"),
+        "leaderboard.json": render.render_json(board, entries).encode("utf-8"),
+        "leaderboard.csv": render.render_csv(board, entries).encode("utf-8"),
+        "aggregate_iqm.png": agg_png,
+        "performance_profiles.png": prof_png,
+    }
+
+
+def write_outputs(out_dir: str | os.PathLike, outputs: dict[str, bytes]) -> None:
+    """Write every file of ``outputs`` into ``out_dir``, each replaced atomically (mode 0644)."""
+    out = Path(out_dir)
+    out.mkdir(parents=True, exist_ok=True)
+    for name in sorted(outputs):
+        atomic_write_bytes(out / name, outputs[name])
+        # The temporary file is created 0600; a published site must be world-readable.
+        os.chmod(out / name, 0o644)
+
+
+def _resolve_board(spec: str, submissions_dir: Path) -> Board:
+    text = str(spec)
+    if text.endswith(".toml") or "/" in text or os.sep in text:
+        return board_mod.load_board(text)
+    beside = submissions_dir.parent / "boards" / f"{text}.toml"
+    return board_mod.load_board(beside if beside.is_file() else text)
+
+
+def _default_root() -> Path:
+    root = board_mod.repo_root()
+    return root if root is not None else Path.cwd()
+
+
+def build(submissions_dir: str | os.PathLike, out_dir: str | os.PathLike,
+          board: Board) -> tuple[int, list[str]]:
+    """Build the site of ``board`` from ``submissions_dir`` into ``out_dir``.
+
+    Returns ``(number of entries, notes)``.
+    """
+    subs, notes = load_submissions(submissions_dir, board)
+    write_outputs(out_dir, build_outputs(board, subs))
+    return len(subs), notes
+
+
+def run(args: argparse.Namespace) -> int:
+    """Entry point of ``swarm-bench leaderboard build``; returns the exit status."""
+    root = _default_root()
+    subs_dir = Path(args.submissions) if args.submissions else root / "leaderboard" / "submissions"
+    out_dir = Path(args.out) if args.out else root / "site"
+    board = _resolve_board(getattr(args, "board", None) or DEFAULT_BOARD, subs_dir)
+    n, notes = build(subs_dir, out_dir, board)
+    for note in notes:
+        print(note)
+    print(f"leaderboard {board.name}: {n} entr{'y' if n == 1 else 'ies'} -> {out_dir}")
+    return 0

@@ -1,0 +1,261 @@
+"""``swarm-bench leaderboard verify SUBMISSION``: re-evaluate submitted parameters; run no submitted code.
+
+What it does, per task of a valid submission that ships parameters and names a
+registered ``architecture``:
+
+1. Rebuilds the network from the package's own architectures
+   (``architecture.algo`` / ``belief`` / ``algo_config``, the code of this installed
+   swarm-bench) and loads each seed's parameters through safetensors only
+   (:func:`swarm_bench.leaderboard.params_io.load_params`, names, shapes and dtypes
+   checked against the rebuilt network).
+2. **Public keys.** Re-evaluates every seed on the board's public evaluation keys
+   ``eval_keys(eval_seed, episodes_per_seed)``: the mean team return of each seed must
+   match the claimed one within ``board.protocol.verify_tolerance`` relative to
+   ``max(1, |claimed|)`` (float reassociation on another device changes the last digits;
+   a different policy changes far more).
+3. **Held-out keys.** Evaluates the same parameters on as many episodes of keys derived
+   from a maintainer secret (environment variable :data:`SECRET_ENV`, never committed),
+   which no submitter can have tuned against. The entry is flagged when its held-out
+   mean (over seeds and episodes) falls outside its *claimed interval*: the 95%
+   two-level bootstrap interval of the mean of its claimed returns
+   (:func:`swarm_bench.stats.bootstrap_ci`, seeds then episodes resampled).
+4. ``--retrain`` (package baselines only: the architecture is registered, so the
+   training code is ours): trains the same algorithm and config from scratch for the
+   claimed env steps and seeds, evaluates on the public keys and records whether the
+   retrained mean lies inside the claimed interval (and the per-seed difference, which
+   is zero up to reassociation on the device class the submission was made on).
+
+Writes ``verification.json`` (atomically) into the submission folder; ``status`` is
+``"verified"`` when every task passed 2 and 3 (and 4 when asked), ``"failed"``
+otherwise, ``"public-only"`` with ``--public-only`` (no secret; not counted as verified by
+the board), ``"not-verifiable"`` when the submission ships no parameters or no
+architecture. Exit code 0 for verified / public-only, 1 otherwise.
+"""
+
+from __future__ import annotations
+
+import argparse
+import hashlib
+import os
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+#: Environment variable holding the maintainers' held-out secret.
+SECRET_ENV = "SWARM_BENCH_HOLDOUT_SECRET"
+#: Root of held-out evaluation keys; distinct from evaluation.EVAL_SEED_BASE and training seeds.
+HOLDOUT_SEED_BASE = 0x40_1D_0B_7A
+FORMAT = "swarm-bench-verification-v1"
+
+
+def add_arguments(p: argparse.ArgumentParser) -> None:
+    """Options of ``swarm-bench leaderboard verify``."""
+    p.add_argument("path", metavar="SUBMISSION", help="a submission folder <yyyymmdd>_<slug>")
+    p.add_argument("--board", default=None, help="board name or path (default: the submission's board)")
+    p.add_argument("--public-only", action="store_true",
+                   help=f"skip the held-out evaluation (no {SECRET_ENV}); status becomes public-only")
+    p.add_argument("--retrain", action="store_true",
+                   help="also re-train package baselines from scratch and compare (slow)")
+    p.add_argument("--batch-size", type=int, default=None,
+                   help="at most this many evaluation episodes in parallel (default: all of one seed)")
+
+
+def heldout_keys(secret: str, board_name: str, board_version: int, episodes: int):
+    """``[episodes]`` PRNG keys derived from the maintainer ``secret`` and the board identity.
+
+    Deterministic for a fixed secret; disjoint in derivation from the public
+    ``evaluation.eval_keys`` (another root, then two ``fold_in`` of a SHA-256 digest).
+    """
+    import jax
+
+    if not secret:
+        raise ValueError(f"{SECRET_ENV} is empty; set it to the maintainers' secret or pass --public-only")
+    digest = hashlib.sha256(f"{secret}|{board_name}|v{board_version}".encode()).digest()
+    key = jax.random.key(HOLDOUT_SEED_BASE)
+    for i in range(2):
+        key = jax.random.fold_in(key, int.from_bytes(digest[4 * i: 4 * i + 4], "little"))
+    return jax.random.split(key, episodes)
+
+
+def _setup_for(task_id: str, task: dict[str, Any]):
+    """``(env, setup)`` rebuilt from a submission task's ``architecture`` (our code only)."""
+    from swarm_bench.baselines.run import build_from_config
+
+    arch = task["architecture"]
+    run_cfg = {"algo": arch["algo"], "belief": bool(arch["belief"]), "task_id": task_id,
+               "task_overrides": {}, "task_config_hash": task["config_hash"],
+               "algo_config": arch["algo_config"], "total_steps": int(task["env_steps"])}
+    return build_from_config(run_cfg)
+
+
+def _load_seed_params(root: Path, task: dict[str, Any], setup) -> dict[int, Any]:
+    import jax
+
+    from swarm_bench.leaderboard.params_io import load_params
+
+    template = jax.eval_shape(setup.policy.init, jax.random.key(0))
+    return {int(s): load_params(root / entry["params"]["file"], template)
+            for s, entry in sorted(task["seeds"].items(), key=lambda kv: int(kv[0]))}
+
+
+def _team_means(runner, params_by_seed: dict[int, Any], keys) -> dict[int, np.ndarray]:
+    return {s: np.asarray(runner(p, keys)["team_return"], dtype=np.float64)
+            for s, p in params_by_seed.items()}
+
+
+def _retrain(setup, seeds: list[int]) -> dict[int, Any]:
+    """Train ``setup`` from scratch for every seed (the package's own loop); ``{seed: params}``."""
+    from swarm_bench.baselines.run import seed_slice
+    from swarm_bench.baselines.train import seed_keys, vmapped_chunk, vmapped_init
+
+    state = vmapped_init(setup, seed_keys(seeds))
+    done = 0
+    while done < setup.num_updates:
+        n = min(setup.cfg.chunk_updates, setup.num_updates - done)
+        state, _ = vmapped_chunk(setup, state, n)
+        done += n
+    return {s: seed_slice(state.params, i) for i, s in enumerate(seeds)}
+
+
+def verify_task(root: Path, task_id: str, task: dict[str, Any], board, secret: str | None,
+                retrain: bool = False, batch_size: int | None = None) -> dict[str, Any]:
+    """Verification record of one task (see the module docstring); never raises on a mismatch."""
+    from swarm_bench import evaluation, stats
+
+    env, setup = _setup_for(task_id, task)
+    params = _load_seed_params(root, task, setup)
+    if batch_size is None:
+        from swarm_bench.baselines.driver import _evaluator  # compiled once per configuration
+
+        runner = _evaluator(env, setup)
+    else:
+        runner = evaluation.make_evaluator(env, setup.policy.act, batch_size=batch_size)
+    proto = board.protocol
+    claimed = {int(s): np.asarray(e["returns"], dtype=np.float64) for s, e in task["seeds"].items()}
+    lo, hi = stats.bootstrap_ci([claimed[s] for s in sorted(claimed)], "mean", seed=0)
+    rec: dict[str, Any] = {"claimed_mean": float(np.mean([claimed[s].mean() for s in sorted(claimed)])),
+                           "claimed_interval": [lo, hi], "flags": []}
+
+    public = _team_means(runner, params, evaluation.eval_keys(proto.eval_seed, proto.episodes_per_seed))
+    per_seed = {}
+    for s in sorted(claimed):
+        c, r = float(claimed[s].mean()), float(public[s].mean())
+        ok = abs(c - r) <= proto.verify_tolerance * max(1.0, abs(c))
+        per_seed[str(s)] = {"claimed": c, "reevaluated": r, "ok": bool(ok)}
+        if not ok:
+            rec["flags"].append(f"seed {s}: re-evaluated mean {r:.4f} differs from the claimed {c:.4f} "
+                                f"by more than the tolerance {proto.verify_tolerance} (relative)")
+    rec["public"] = {"tolerance": proto.verify_tolerance, "seeds": per_seed,
+                     "ok": all(v["ok"] for v in per_seed.values())}
+
+    if secret is not None:
+        keys = heldout_keys(secret, board.name, board.version, proto.episodes_per_seed)
+        held = _team_means(runner, params, keys)
+        m = float(np.mean([held[s].mean() for s in sorted(held)]))
+        inside = bool(lo <= m <= hi)
+        rec["heldout"] = {"mean": m, "within_claimed_interval": inside}
+        if not inside:
+            rec["flags"].append(f"held-out mean {m:.3f} lies outside the claimed interval "
+                                f"[{lo:.3f}, {hi:.3f}]")
+
+    if retrain:
+        new = _retrain(setup, sorted(claimed))
+        again = _team_means(runner, new, evaluation.eval_keys(proto.eval_seed, proto.episodes_per_seed))
+        m = float(np.mean([again[s].mean() for s in sorted(again)]))
+        diff = max(abs(float(again[s].mean()) - float(claimed[s].mean())) for s in sorted(claimed))
+        inside = bool(lo <= m <= hi)
+        rec["retrain"] = {"mean": m, "within_claimed_interval": inside, "max_seed_abs_diff": diff}
+        if not inside:
+            rec["flags"].append(f"re-trained mean {m:.3f} lies outside the claimed interval "
+                                f"[{lo:.3f}, {hi:.3f}]")
+    rec["ok"] = not rec["flags"]
+    return rec
+
+
+def verify_submission(path: str | os.PathLike, board=None, secret: str | None = None,
+                      retrain: bool = False, batch_size: int | None = None) -> dict[str, Any]:
+    """Verify a submission folder and write its ``verification.json``; returns the record.
+
+    ``secret=None`` skips the held-out evaluation (status ``public-only``). Raises
+    ``ValueError`` when the submission does not validate (run ``validate`` first).
+    """
+    import jax
+
+    import swarm_bench
+    from swarm_bench.baselines.run import device_description
+    from swarm_bench.core.io import atomic_write_json
+    from swarm_bench.leaderboard.board import load_board
+    from swarm_bench.leaderboard.validate import parse_json_strict, validate_submission
+
+    root = Path(path)
+    raw = (root / "submission.json").read_bytes() if (root / "submission.json").is_file() else None
+    if raw is None:
+        raise ValueError(f"{root} has no submission.json; give a submission folder")
+    ok, sub = parse_json_strict(raw, "submission.json", _Sink())
+    if not ok or not isinstance(sub, dict):
+        raise ValueError(f"{root}/submission.json is not valid JSON; run 'swarm-bench leaderboard validate'")
+    board = board or load_board(sub.get("board", ""))
+    problems = validate_submission(root, board)
+    if problems:
+        raise ValueError(f"{root} does not validate ({len(problems)} problem(s), first: "
+                         f"{problems[0].problem}); "
+                         "run 'swarm-bench leaderboard validate' and fix them before verifying")
+    rec: dict[str, Any] = {
+        "format": FORMAT,
+        "submission_sha256": hashlib.sha256(raw).hexdigest(),
+        "board": board.name, "board_version": board.version,
+        "swarm_bench_version": swarm_bench.__version__, "jax": jax.__version__,
+        "device": device_description(),
+        "heldout": "run" if secret is not None else "skipped (--public-only)",
+        "retrain": bool(retrain), "tasks": {}, "flags": [],
+    }
+    verifiable = all("architecture" in t and all("params" in e for e in t["seeds"].values())
+                     for t in sub["results"].values())
+    if not verifiable:
+        rec["status"] = "not-verifiable"
+        rec["flags"].append("the submission ships no parameters or no registered architecture for some task")
+    else:
+        for task_id in board.task_ids:
+            t = verify_task(root, task_id, sub["results"][task_id], board, secret, retrain, batch_size)
+            rec["tasks"][task_id] = t
+            rec["flags"] += [f"{task_id}: {f}" for f in t["flags"]]
+        if rec["flags"]:
+            rec["status"] = "failed"
+        else:
+            rec["status"] = "verified" if secret is not None else "public-only"
+    atomic_write_json(root / "verification.json", rec, indent=1)
+    return rec
+
+
+class _Sink(list):
+    """Problem collector for :func:`parse_json_strict` (validate reports them properly)."""
+
+    def add(self, where: str, problem: str, fix: str) -> None:
+        self.append((where, problem, fix))
+
+
+def run(args: argparse.Namespace) -> int:
+    """Verify, print a summary, write verification.json; 0 when verified / public-only."""
+    from swarm_bench.leaderboard.board import load_board
+
+    secret = None
+    if not args.public_only:
+        secret = os.environ.get(SECRET_ENV)
+        if not secret:
+            raise ValueError(f"held-out verification needs the maintainers' secret in {SECRET_ENV}; "
+                             "set it, or pass --public-only for a public-keys-only check")
+    board = load_board(args.board) if args.board else None
+    rec = verify_submission(args.path, board, secret=secret, retrain=args.retrain, batch_size=args.batch_size)
+    for task_id, t in rec["tasks"].items():
+        line = f"{task_id}: public {'ok' if t['public']['ok'] else 'MISMATCH'}"
+        if "heldout" in t:
+            line += f", held-out mean {t['heldout']['mean']:.3f} (claimed interval " \
+                    f"[{t['claimed_interval'][0]:.3f}, {t['claimed_interval'][1]:.3f}])"
+        if "retrain" in t:
+            line += f", re-trained mean {t['retrain']['mean']:.3f}"
+        print(line)
+    for f in rec["flags"]:
+        print(f"FLAG {f}")
+    print(f"status: {rec['status']} -> {Path(args.path) / 'verification.json'}")
+    return 0 if rec["status"] in ("verified", "public-only") else 1

@@ -1,0 +1,136 @@
+"""``swarm-bench leaderboard verify``: re-evaluation through safetensors, held-out keys, retraining."""
+
+from __future__ import annotations
+
+import hashlib
+import json
+import shutil
+from pathlib import Path
+
+import jax
+import numpy as np
+import pytest
+
+from swarm_bench import evaluation
+from swarm_bench.baselines import load_policy
+from swarm_bench.cli import main
+from swarm_bench.leaderboard.board import load_board
+from swarm_bench.leaderboard.params_io import save_params
+from swarm_bench.leaderboard.submit import write_submission
+from swarm_bench.leaderboard.verify import SECRET_ENV, heldout_keys, verify_submission
+
+TASK = "catmouse-grid-v0"
+EPISODES = 6
+TINY = ["num_envs=4", "num_steps=8", "hidden_layers=1", "hidden_size=8", "update_epochs=1",
+        "num_minibatches=1"]
+
+
+@pytest.fixture(scope="module")
+def made(tmp_path_factory):
+    """A tiny finished run of seeds 0, 1 on catmouse-grid and a one-task board for it."""
+    root = tmp_path_factory.mktemp("verify")
+    run = root / "run"
+    assert main(["train", TASK, *TINY, "--seeds", "2", "--steps", "96", "--out", str(run),
+                 "--eval-episodes", str(EPISODES), "--no-progress"]) == 0
+    bpath = root / "tiny.toml"
+    bpath.write_text(
+        'name = "tiny"\nversion = 1\ndescription = "t"\nmetric = "team_return"\nmin_seeds = 2\n'
+        'swarm_bench_versions = ["0.1.0"]\n[protocol]\n'
+        f'episodes_per_seed = {EPISODES}\neval_seed = 0\nverify_tolerance = 1e-3\n'
+        f'[[tasks]]\nid = "{TASK}"\nconfig_hash = "7bffe1dec29f"\nenv_steps = 96\n'
+        '[tasks.reference]\nrandom = -20.0\nreference = 50.0\nreference_name = "ippo"\n')
+    return run, load_board(bpath), bpath
+
+
+def _submission(made, tmp_path, **kw) -> Path:
+    run, board, _ = made
+    return write_submission([run], board, name="Tiny", slug="tiny", code_url="https://example.org/x",
+                            commit="abc1234", licence="MIT", date="20261214", out=tmp_path,
+                            log=lambda *_: None, **kw)
+
+
+def _rewrite(folder: Path, edit) -> None:
+    sub = json.loads((folder / "submission.json").read_text())
+    edit(sub)
+    (folder / "submission.json").write_text(json.dumps(sub))
+
+
+def test_honest_submission_verifies(made, tmp_path):
+    folder = _submission(made, tmp_path)
+    rec = verify_submission(folder, made[1], secret="s3cret")
+    task = rec["tasks"][TASK]
+    assert task["public"]["ok"] and all(v["ok"] for v in task["public"]["seeds"].values())
+    # The held-out score is really an evaluation on the secret keys.
+    env, act_fn, params, _ = load_policy(made[0])
+    keys = heldout_keys("s3cret", "tiny", 1, EPISODES)
+    want = np.mean([np.mean(evaluation.evaluate(env, act_fn, params[s], keys)["team_return"])
+                    for s in (0, 1)])
+    assert task["heldout"]["mean"] == pytest.approx(float(want), abs=1e-5)
+    lo, hi = task["claimed_interval"]
+    assert task["heldout"]["within_claimed_interval"] == (lo <= want <= hi)
+    assert rec["status"] == ("verified" if task["heldout"]["within_claimed_interval"] else "failed")
+    on_disk = json.loads((folder / "verification.json").read_text())
+    raw = (folder / "submission.json").read_bytes()
+    assert on_disk["submission_sha256"] == hashlib.sha256(raw).hexdigest()
+    assert on_disk["format"] == "swarm-bench-verification-v1"
+
+
+def test_inflated_claim_fails(made, tmp_path):
+    folder = _submission(made, tmp_path)
+    _rewrite(folder, lambda s: s["results"][TASK]["seeds"]["1"].update(
+        returns=[r + 5.0 for r in s["results"][TASK]["seeds"]["1"]["returns"]]))
+    rec = verify_submission(folder, made[1], secret=None)
+    seeds = rec["tasks"][TASK]["public"]["seeds"]
+    assert seeds["0"]["ok"] and not seeds["1"]["ok"]
+    assert rec["status"] == "failed" and any("seed 1" in f for f in rec["flags"])
+
+
+def test_other_seeds_parameters_fail(made, tmp_path):
+    """Seed 1's file holds seed 0's weights (with well-formed metadata): only re-evaluation catches it."""
+    folder = _submission(made, tmp_path)
+    _, _, params, _ = load_policy(made[0])
+    path = folder / "params" / TASK / "seed_1.safetensors"
+    sha = save_params(path, params[0], {"task_id": TASK, "algo": "ippo", "seed": 1})
+    _rewrite(folder, lambda s: s["results"][TASK]["seeds"]["1"]["params"].update(sha256=sha))
+    rec = verify_submission(folder, made[1], secret=None)
+    seeds = rec["tasks"][TASK]["public"]["seeds"]
+    assert rec["status"] == "failed" and seeds["0"]["ok"] and not seeds["1"]["ok"]
+
+
+def test_invalid_or_paramless_submissions(made, tmp_path):
+    folder = _submission(made, tmp_path / "a", with_params=False)
+    rec = verify_submission(folder, made[1], secret=None)
+    assert rec["status"] == "not-verifiable"
+    broken = _submission(made, tmp_path / "b")
+    (broken / "params" / TASK / "seed_0.safetensors").write_bytes(b"garbage")
+    with pytest.raises(ValueError, match="does not validate"):
+        verify_submission(broken, made[1], secret=None)
+
+
+def test_retrain_reproduces_the_baseline(made, tmp_path):
+    folder = _submission(made, tmp_path)
+    rec = verify_submission(folder, made[1], secret=None, retrain=True)
+    # Same code, config, seeds and device: the retrained policies are the submitted ones.
+    assert rec["tasks"][TASK]["retrain"]["max_seed_abs_diff"] < 1e-4
+    assert rec["status"] == "public-only"
+
+
+def test_heldout_keys_are_secret_dependent_and_not_public():
+    k1 = jax.random.key_data(heldout_keys("a", "b", 1, 4))
+    assert np.array_equal(k1, jax.random.key_data(heldout_keys("a", "b", 1, 4)))
+    assert not np.array_equal(k1, jax.random.key_data(heldout_keys("other", "b", 1, 4)))
+    assert not np.array_equal(k1, jax.random.key_data(heldout_keys("a", "b", 2, 4)))
+    public = jax.random.key_data(evaluation.eval_keys(0, 4))
+    assert not np.any(np.all(k1[:, None] == public[None], axis=-1))
+    with pytest.raises(ValueError, match=SECRET_ENV):
+        heldout_keys("", "b", 1, 4)
+
+
+def test_cli_needs_secret_or_public_only(made, tmp_path, monkeypatch, capsys):
+    folder = _submission(made, tmp_path)
+    monkeypatch.delenv(SECRET_ENV, raising=False)
+    assert main(["leaderboard", "verify", str(folder), "--board", str(made[2])]) == 2
+    assert SECRET_ENV in capsys.readouterr().err
+    assert main(["leaderboard", "verify", str(folder), "--board", str(made[2]), "--public-only"]) == 0
+    assert "status: public-only" in capsys.readouterr().out
+    shutil.rmtree(folder)
