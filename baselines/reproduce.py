@@ -9,6 +9,16 @@ on the same evaluation keys, and writes a Markdown table of the final evaluation
         --steps catmouse-grid-v0=300000 --table runs/table/results.md
 
 Every run directory stays under ``--out`` for inspection (``swarm-bench eval RUN_DIR``).
+A run directory that already holds the finished run of the same task, algorithm, seeds
+and budget is reused, not retrained (training is deterministic for a seed and device).
+
+The leaderboard's baseline entries are made by the same command with ``--submit``: after
+the table, each algorithm's runs on the board's tasks become one submission
+``<submit>/<date>_<algo>/`` (final policies re-evaluated with the board's protocol,
+parameters as safetensors)::
+
+    python -m swarm_bench.baselines.reproduce --out runs/table --seeds 5 \
+        --submit leaderboard/submissions --board swarm-300k --date 20261214
 """
 
 from __future__ import annotations
@@ -23,6 +33,40 @@ from swarm_bench.core.io import atomic_write_text
 TASKS = ("catmouse-grid-v0", "lumberjacks-grid-v0", "catmouse-continuous-v0")
 ALGOS = ("ppo", "ippo", "ippo-belief", "mappo")
 POLICIES = ("random", "greedy")
+#: Where the baselines' code lives (the ``code.url`` of their leaderboard entries).
+REPO_URL = "https://github.com/swarm-bench/swarm-bench"
+#: Envs per seed: the CPU default, fixed so a GPU reproduces the same configuration (with
+#: 300k steps, more envs would leave too few updates).
+NUM_ENVS = 64
+NAMES = {"ppo": "PPO (centralised)", "ippo": "IPPO", "ippo-belief": "IPPO with Belief", "mappo": "MAPPO"}
+
+
+def within_budget(algo: str, budget: int) -> int:
+    """The most env steps per seed <= ``budget`` that are whole updates of ``algo``'s config.
+
+    The trainer rounds ``--steps`` up to whole updates; a leaderboard budget is a maximum.
+    """
+    from swarm_bench.baselines.config import algo_config
+
+    batch = algo_config(algo, {"num_envs": NUM_ENVS}).batch_size
+    if budget < batch:
+        raise ValueError(f"budget {budget} is smaller than one update of {algo} ({batch} env steps)")
+    return budget // batch * batch
+
+
+def _finished(d: Path, task: str, algo: str, seeds: int, steps: int) -> bool:
+    """True when ``d`` holds a finished run of exactly this task/algorithm/seeds/budget."""
+    try:
+        cfg = json.loads((d / "config.json").read_text())
+        json.loads((d / "eval.json").read_text())
+    except (OSError, ValueError):
+        return False
+    from swarm_bench.baselines.checkpoint import list_checkpoints
+
+    ckpts = list_checkpoints(d / "checkpoints")
+    done = bool(ckpts) and int(ckpts[-1].stem.split("_")[1]) >= int(cfg.get("num_updates", -1))
+    return (done and cfg.get("task_id") == task and cfg.get("algo") == algo
+            and cfg.get("seeds") == list(range(seeds)) and cfg.get("total_steps") == steps)
 
 
 def _row(name: str, summary: dict, budget: str, wall: float, device: str) -> str:
@@ -59,14 +103,23 @@ def run_all(out: Path, seeds: int, steps: dict[str, int], episodes: int,
             lines.append(_row(policy, summary, "-", time.time() - t0, device))
         for algo in algos:
             d = out / f"{task}-{algo}"
+            budget = steps[task]
+            steps_algo = within_budget(algo, budget)
             t0 = time.time()
-            rc = main(["train", task, "--algo", algo, "--seeds", str(seeds), "--steps", str(steps[task]),
-                       "--eval-episodes", str(episodes), "--eval-every", str(steps[task]),
+            if _finished(d, task, algo, seeds, steps_algo):
+                print(f"reusing the finished run {d}")
+                summary = json.loads((d / "eval.json").read_text())["summary"]
+                wall = json.loads((d / "metrics.jsonl").read_text().splitlines()[-1])["time_s"]
+                lines.append(_row(algo, summary, f"{steps_algo:,}", wall, device))
+                continue
+            rc = main(["train", task, f"num_envs={NUM_ENVS}", "--algo", algo, "--seeds", str(seeds),
+                       "--steps", str(steps_algo),
+                       "--eval-episodes", str(episodes), "--eval-every", str(steps_algo),
                        "--no-progress", "--out", str(d)])
             if rc != 0:
                 raise RuntimeError(f"train {task} {algo} failed (exit {rc})")
             summary = json.loads((d / "eval.json").read_text())["summary"]
-            lines.append(_row(algo, summary, f"{steps[task]:,}", time.time() - t0, device))
+            lines.append(_row(algo, summary, f"{steps_algo:,}", time.time() - t0, device))
     return "\n".join(lines) + "\n"
 
 
@@ -81,6 +134,11 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--tasks", default=",".join(TASKS))
     p.add_argument("--algos", default=",".join(ALGOS))
     p.add_argument("--table", default=None, help="write the Markdown table here (default OUT/results.md)")
+    p.add_argument("--submit", default=None, metavar="DIR",
+                   help="also write each algorithm's leaderboard submission into DIR")
+    p.add_argument("--board", default="swarm-300k", help="board of the submissions (default swarm-300k)")
+    p.add_argument("--date", default=None, help="submission date YYYYMMDD (default today)")
+    p.add_argument("--commit", default=None, help="code commit of the entries (default: git HEAD)")
     args = p.parse_args(argv)
     tasks = tuple(t for t in args.tasks.split(",") if t)
     steps = {t: 300_000 for t in tasks}
@@ -93,7 +151,34 @@ def main(argv: list[str] | None = None) -> int:
     table = run_all(out, args.seeds, steps, args.episodes, tasks, tuple(args.algos.split(",")))
     atomic_write_text(args.table or out / "results.md", table)
     print(table)
+    if args.submit:
+        submit_baselines(out, Path(args.submit), args.board, tuple(args.algos.split(",")), args.date,
+                         args.commit)
     return 0
+
+
+def submit_baselines(out: Path, dest: Path, board_name: str, algos: tuple[str, ...], date: str | None,
+                     commit: str | None) -> list[Path]:
+    """One leaderboard submission per algorithm from the run directories in ``out``."""
+    import subprocess
+
+    from swarm_bench.leaderboard.board import load_board
+    from swarm_bench.leaderboard.submit import write_submission
+
+    board = load_board(board_name)
+    if commit is None:
+        commit = subprocess.run(["git", "rev-parse", "HEAD"], capture_output=True, text=True,
+                                check=True).stdout.strip()
+    folders = []
+    for algo in algos:
+        runs = [out / f"{task}-{algo}" for task in board.task_ids]
+        folders.append(write_submission(
+            runs, board, name=NAMES[algo], slug=algo, code_url=REPO_URL, commit=commit,
+            licence="Apache-2.0", date=date, out=dest, force=True,
+            description=f"swarm-bench's {NAMES[algo]} baseline with its default configuration "
+                        f"(swarm_bench/baselines/configs/{algo}.toml), trained by "
+                        "python -m swarm_bench.baselines.reproduce."))
+    return folders
 
 
 if __name__ == "__main__":

@@ -38,6 +38,10 @@ from swarm_bench.baselines.rollout import EnvCarry, Transition, rollout
 from swarm_bench.core.wrappers import AutoReset, Batched
 
 
+#: ``axis_name`` of the vmap over seeds.
+SEED_AXIS = "seeds"
+
+
 @dataclasses.dataclass(frozen=True, eq=False)
 class Setup:
     """Everything static about a run (not traced; bound into the jitted functions).
@@ -93,7 +97,9 @@ def make_setup(task_env, algo: str, cfg: AlgoConfig, total_steps: int) -> Setup:
     else:
         lr = cfg.lr
     tx = optax.chain(optax.clip_by_global_norm(cfg.max_grad_norm), optax.adam(lr, eps=1e-5))
-    env = Batched(AutoReset(task_env), cfg.num_envs)
+    # Seeds are vmapped with axis name SEED_AXIS, so the compacted auto-reset decides
+    # its branch once for all seeds (see core.wrappers.Batched).
+    env = Batched(AutoReset(task_env), cfg.num_envs, sync_axis=SEED_AXIS)
     return Setup(env=env, policy=policy, cfg=cfg, num_updates=num_updates, tx=tx)
 
 
@@ -218,8 +224,8 @@ def _jitted(setup: Setup, what: str, num: int = 0) -> Callable:
     if key not in _JITTED:
         if len(_JITTED) > 64:  # bound the cache in long-lived processes
             _JITTED.clear()
-        init_fn = jax.vmap(functools.partial(init, setup))
-        chunk_fn = jax.vmap(functools.partial(train_chunk, setup, num=num))
+        init_fn = jax.vmap(functools.partial(init, setup), axis_name=SEED_AXIS)
+        chunk_fn = jax.vmap(functools.partial(train_chunk, setup, num=num), axis_name=SEED_AXIS)
         if setup.placement is None or setup.placement.mesh is None:
             _JITTED[key] = jax.jit(init_fn if what == "init" else chunk_fn)
         else:

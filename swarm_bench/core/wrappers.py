@@ -79,22 +79,39 @@ class AutoReset(_Delegate):
 
     def step(self, state: AutoResetState, actions: jax.Array) -> tuple[AutoResetState, Timestep]:
         """Step; when the episode ends, reset with the key carried in the inner state."""
-        inner, ts = self.env.step(state.inner, actions)
-        ep_ret = state.episode_return + ts.reward
-        ep_len = state.episode_length + 1
-        done = ts.done
-        final_gs = self.env.global_state(inner)
+        inner, ts, ep_ret, ep_len = self.advance(state, actions)
         # The reset key is the inner state's fresh key: a finished episode never uses
         # it again, so the new episode gets unused randomness and the whole run stays a
         # pure function of the initial key.
         new_inner, new_ts = self.env.reset(inner.key)
+        return self.finish(state, inner, ts, ep_ret, ep_len, new_inner, _reset_view(new_ts))
+
+    def advance(self, state: AutoResetState, actions: jax.Array):
+        """First half of :meth:`step`: the inner step and the running episode statistics.
+
+        Returns ``(inner, ts, episode_return [n_agents], episode_length)``.
+        """
+        inner, ts = self.env.step(state.inner, actions)
+        return inner, ts, state.episode_return + ts.reward, state.episode_length + 1
+
+    def finish(self, state: AutoResetState, inner: Any, ts: Timestep, ep_ret: jax.Array, ep_len: jax.Array,
+               new_inner: Any, new_view: tuple) -> tuple[AutoResetState, Timestep]:
+        """Second half of :meth:`step`: switch to ``new_inner`` where ``ts`` ended the episode.
+
+        ``new_inner`` / ``new_view`` (``(obs, comm, components)`` of the new episode's first
+        timestep, see :func:`_reset_view`) are only read when the episode ended, so a
+        batched caller may pass anything (e.g. the old state) for envs that did not end.
+        """
+        done = ts.done
+        final_gs = self.env.global_state(inner)
+        new_obs, new_comm, new_components = new_view
         pick = lambda a, b: jax.tree.map(lambda x, y: jnp.where(done, x, y), a, b)
         next_inner = pick(new_inner, inner)
-        out_obs = jnp.where(done, new_ts.obs, ts.obs)
+        out_obs = jnp.where(done, new_obs, ts.obs)
         # Locality info describes the observation the agent will act on next.
         info = dict(ts.info)
-        info["comm"] = jnp.where(done, new_ts.info["comm"], ts.info["comm"])
-        info["components"] = jnp.where(done, new_ts.info["components"], ts.info["components"])
+        info["comm"] = jnp.where(done, new_comm, ts.info["comm"])
+        info["components"] = jnp.where(done, new_components, ts.info["components"])
         new_state = AutoResetState(
             inner=next_inner,
             episode_return=jnp.where(done, 0.0, ep_ret),
@@ -130,18 +147,43 @@ class AutoReset(_Delegate):
         return ts.replace(info=info)
 
 
+def _reset_view(ts: Timestep) -> tuple[jax.Array, jax.Array, jax.Array]:
+    """What :meth:`AutoReset.finish` reads of a reset timestep: ``(obs, comm, components)``."""
+    return ts.obs, ts.info["comm"], ts.info["components"]
+
+
 class Batched(_Delegate):
     """``num_envs`` independent copies of ``env`` stepped together with ``jax.vmap``.
 
     All arrays gain a leading env axis ``[num_envs, ...]``. ``reset(key)`` splits one
     key into ``num_envs`` keys (deterministic in ``key``).
+
+    **Compacted auto-reset.** Vmapping ``AutoReset.step`` evaluates a whole reset for
+    every env at every step (``vmap`` turns the "episode ended?" branch into a select),
+    which costs up to half of a step. When ``env`` is an :class:`AutoReset`, this class
+    instead gathers the envs whose episode ended (at most ``reset_capacity`` of them,
+    default ``ceil(num_envs / 8)``), resets only those and scatters the new episodes
+    back; a step where more envs ended falls back to resetting all (a real
+    ``lax.cond``, so only one branch runs). Each env is still reset from its own key by
+    the same function, so the results are those of ``vmap(AutoReset.step)``, bit for bit.
+    Vmapping a ``Batched`` again (e.g. over training seeds) would turn that ``cond`` into
+    a select of both branches: pass the outer ``vmap``'s ``axis_name`` as ``sync_axis``
+    so the branch is chosen once for all of them (``lax.pmax`` of the counts).
     """
 
-    def __init__(self, env: Env, num_envs: int):
+    def __init__(self, env: Env, num_envs: int, reset_capacity: int | None = None,
+                 sync_axis: str | None = None):
         super().__init__(env)
         if num_envs < 1:
             raise ValueError(f"num_envs must be >= 1, got {num_envs}")
         self.num_envs = int(num_envs)
+        if reset_capacity is None:
+            reset_capacity = -(-self.num_envs // 8)
+        if reset_capacity < 1:
+            raise ValueError(f"reset_capacity must be >= 1, got {reset_capacity}")
+        self.reset_capacity = min(int(reset_capacity), self.num_envs)
+        self.sync_axis = sync_axis
+        self._compacted = isinstance(env, AutoReset) and self.reset_capacity < self.num_envs
         self._reset = jax.vmap(env.reset)
         self._step = jax.vmap(env.step)
         self._global = jax.vmap(env.global_state)
@@ -158,7 +200,31 @@ class Batched(_Delegate):
                 f"{self.task_id}: batched actions have shape {tuple(jnp.shape(actions))}, "
                 f"expected {want} (num_envs, n_agents, *action_shape)"
             )
-        return self._step(state, actions)
+        if not self._compacted:
+            return self._step(state, actions)
+        env: AutoReset = self.env
+        inner, ts, ep_ret, ep_len = jax.vmap(env.advance)(state, actions)
+        done = ts.done
+        n_done = jnp.sum(done.astype(jnp.int32))
+        if self.sync_axis is not None:
+            try:
+                n_done = jax.lax.pmax(n_done, self.sync_axis)
+            except NameError:  # not inside a vmap/shard_map with that axis name: nothing to sync
+                pass
+        base = (inner, _reset_view(ts))
+        reset_one = lambda k: (lambda st, t: (st, _reset_view(t)))(*env.env.reset(k))
+
+        def compact(_):
+            # Indices of the ended envs, padded with num_envs (dropped by the scatter).
+            idx = jnp.nonzero(done, size=self.reset_capacity, fill_value=self.num_envs)[0]
+            fresh = jax.vmap(reset_one)(inner.key[jnp.minimum(idx, self.num_envs - 1)])
+            return jax.tree.map(lambda b, x: b.at[idx].set(x, mode="drop"), base, fresh)
+
+        def full(_):
+            return jax.vmap(reset_one)(inner.key)
+
+        new_inner, new_view = jax.lax.cond(n_done <= self.reset_capacity, compact, full, None)
+        return jax.vmap(env.finish)(state, inner, ts, ep_ret, ep_len, new_inner, new_view)
 
     def global_state(self, state) -> jax.Array:
         """``[num_envs, global_state_size]``."""

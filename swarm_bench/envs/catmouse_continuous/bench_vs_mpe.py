@@ -29,7 +29,7 @@ import jax
 import jax.numpy as jnp
 
 from swarm_bench.core.locality import locality_info, pairwise_distance
-from swarm_bench.core.wrappers import AutoReset
+from swarm_bench.core.wrappers import AutoReset, Batched
 from swarm_bench.envs.catmouse_continuous import mice
 from swarm_bench.envs.catmouse_continuous.env import CatMouseContinuous
 
@@ -45,20 +45,32 @@ def _timeit(run, args, reps: int) -> float:
     return best
 
 
-def bench_ours(n_cats: int, n_mice: int, batch: int, steps: int, reps: int, autoreset: bool = True) -> float:
-    """Env-steps/s of the full catmouse-continuous step (AutoReset, vmap over ``batch``)."""
+def bench_ours(n_cats: int, n_mice: int, batch: int, steps: int, reps: int, autoreset: bool = True,
+               compacted: bool = True) -> float:
+    """Env-steps/s of the full catmouse-continuous step over ``batch`` envs.
+
+    ``autoreset`` and ``compacted`` (the default): ``Batched(AutoReset(env), batch)``, which
+    resets only the envs whose episode ended (what training uses); ``compacted=False``:
+    ``vmap(AutoReset(env).step)``, a full reset evaluated every step; ``autoreset=False``:
+    the bare ``vmap(env.step)``.
+    """
     env = CatMouseContinuous(CatMouseContinuous.default_config().__class__(n_cats=n_cats, n_mice=n_mice))
-    env = AutoReset(env) if autoreset else env
+    if autoreset and compacted:
+        benv = Batched(AutoReset(env), batch)
+        reset, step = jax.jit(benv.reset), benv.step
+        state, _ = reset(jax.random.key(0))
+    else:
+        env = AutoReset(env) if autoreset else env
+        reset, step = jax.jit(jax.vmap(env.reset)), jax.vmap(env.step)
+        state, _ = reset(jax.random.split(jax.random.key(0), batch))
     shape = (batch, *env.action_shape)
-    reset = jax.jit(jax.vmap(env.reset))
-    state, _ = reset(jax.random.split(jax.random.key(0), batch))
 
     @jax.jit
     def run(state, key):
         def body(c, k):
             s, acc = c
             a = jax.random.uniform(k, shape, minval=-1.0, maxval=1.0)
-            s, ts = jax.vmap(env.step)(s, a)
+            s, ts = step(s, a)
             acc = acc + jnp.sum(ts.obs) + jnp.sum(ts.reward) + jnp.sum(ts.info["components"])
             return (s, acc), None
         (s, acc), _ = jax.lax.scan(body, (state, jnp.float32(0)), jax.random.split(key, steps))
@@ -140,7 +152,9 @@ def bench_stages(n_cats: int, n_mice: int, batch: int, steps: int, reps: int) ->
         out[label] = batch * steps / _timeit(run_p, (state, jax.random.key(1)), reps)
         env.mjx_model, env._data0 = saved
     out["env.step, no AutoReset"] = bench_ours(n_cats, n_mice, batch, steps, reps, autoreset=False)
-    out["AutoReset(env).step"] = bench_ours(n_cats, n_mice, batch, steps, reps)
+    out["vmap(AutoReset(env).step) (full reset every step)"] = bench_ours(n_cats, n_mice, batch, steps, reps,
+                                                                       compacted=False)
+    out["Batched(AutoReset(env)) (compacted reset)"] = bench_ours(n_cats, n_mice, batch, steps, reps)
     return out
 
 
