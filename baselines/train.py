@@ -37,7 +37,6 @@ from swarm_bench.baselines.policy import ActorCritic, make_actor_critic
 from swarm_bench.baselines.rollout import EnvCarry, Transition, rollout
 from swarm_bench.core.wrappers import AutoReset, Batched
 
-
 #: ``axis_name`` of the vmap over seeds.
 SEED_AXIS = "seeds"
 
