@@ -89,7 +89,8 @@ def _consume(ts) -> Any:
 
 
 def bench_task(task_id: str, batches: list[int], steps: int = 100, repeats: int = 3,
-               overrides: dict[str, Any] | None = None, seed: int = 0) -> list[dict[str, Any]]:
+               overrides: dict[str, Any] | None = None, seed: int = 0,
+               full_reset: bool = False) -> list[dict[str, Any]]:
     """Measure env-steps/s of ``task_id`` for each batch size.
 
     Args:
@@ -99,6 +100,8 @@ def bench_task(task_id: str, batches: list[int], steps: int = 100, repeats: int 
         repeats: timed runs per batch size; the best (shortest) counts (>= 1).
         overrides: task parameters, validated like ``make`` does.
         seed: PRNG seed of the resets and random actions.
+        full_reset: evaluate a reset for every env at every step (the plain
+            ``vmap(AutoReset.step)``) instead of the compacted auto-reset of ``Batched``.
 
     Returns:
         One dict per batch size with ``task``, ``config_hash``, ``batch``, ``steps``,
@@ -125,7 +128,8 @@ def bench_task(task_id: str, batches: list[int], steps: int = 100, repeats: int 
     device = jax.devices()[0].device_kind
     results = []
     for batch in batches:
-        env = Batched(AutoReset(swarm_bench.make(task_id, **overrides)), batch)
+        cap = batch if full_reset else None  # capacity = batch: a full reset every step
+        env = Batched(AutoReset(swarm_bench.make(task_id, **overrides)), batch, reset_capacity=cap)
 
         def rollout(state, key, env=env, batch=batch):
             def body(carry, _):
@@ -166,6 +170,7 @@ def bench_task(task_id: str, batches: list[int], steps: int = 100, repeats: int 
             "env_steps_per_s": env_sps,
             "agent_steps_per_s": env_sps * base.num_agents,
             "checksum_finite": bool(jax.numpy.isfinite(acc)),
+            "reset": "full" if full_reset else "compacted",
             "device": device,
             "jax_version": jax.__version__,
         })
@@ -194,12 +199,17 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
                    help="timed runs per batch size, best counts (default 3)")
     p.add_argument("--seed", type=int, default=0, help="PRNG seed (default 0)")
     p.add_argument("--json", metavar="OUT", default=None, help="also write the results to this JSON file")
+    p.add_argument("--full-reset", action="store_true",
+                   help="evaluate a reset for every env at every step (vmap(AutoReset.step)) instead of "
+                        "the compacted auto-reset, for A/B comparisons")
 
 
 def _command_line(args: argparse.Namespace) -> str:
     """The equivalent ``swarm-bench bench`` command line (recorded in the JSON)."""
     parts = ["swarm-bench", "bench", args.task, *list(args.overrides or []), "--batch", str(args.batch),
              "--steps", str(args.steps), "--repeats", str(args.repeats), "--seed", str(args.seed)]
+    if args.full_reset:
+        parts.append("--full-reset")
     return " ".join(parts)
 
 
@@ -213,7 +223,7 @@ def run(args: argparse.Namespace) -> int:
     batches = parse_batches(args.batch)
     overrides = parse_cli_overrides(list(args.overrides or []))
     results = bench_task(args.task, batches, steps=args.steps, repeats=args.repeats,
-                         overrides=overrides, seed=args.seed)
+                         overrides=overrides, seed=args.seed, full_reset=args.full_reset)
     first = results[0]
     print(f"task {first['task']} (config {first['config_hash']}), {first['num_agents']} agents, "
           f"{args.steps} steps x best of {args.repeats}")

@@ -18,7 +18,9 @@ from swarm_bench.leaderboard.params_io import flatten_params, load_params, save_
 from swarm_bench.leaderboard.submit import write_submission
 from swarm_bench.leaderboard.validate import validate_submission
 
-TASKS = ("catmouse-grid-v0", "lumberjacks-grid-v0", "catmouse-continuous-v0")
+# The two grid tasks: a board of several tasks without the MJX task's compile time (the
+# continuous task's evaluation path is covered by tests/test_eval_cli.py and test_evaluation.py).
+TASKS = ("catmouse-grid-v0", "lumberjacks-grid-v0")
 HASHES = {"catmouse-grid-v0": "7bffe1dec29f", "lumberjacks-grid-v0": "4231475ce420",
           "catmouse-continuous-v0": "1cd17278054a"}
 EPISODES = 3  # evaluation episodes of the tiny runs (= the test board's protocol)
@@ -103,7 +105,7 @@ def test_refuses_non_contiguous_seeds_missing_tasks_and_over_budget(tmp_path, ru
     (picked / "config.json").write_text(json.dumps(cfg))
     kw = dict(out=tmp_path / "subs", log=lambda *_: None, **META)
     with pytest.raises(ValueError, match="seeds 0..N-1"):
-        write_submission([picked, runs[TASKS[1]], runs[TASKS[2]]], board, **kw)
+        write_submission([picked, runs[TASKS[1]]], board, **kw)
     with pytest.raises(ValueError, match="no run directory for board task"):
         write_submission([runs[TASKS[0]]], board, **kw)
     with pytest.raises(ValueError, match="two run directories"):

@@ -75,3 +75,55 @@ def test_autoreset_forwards_state_methods_to_the_running_episode():
     np.testing.assert_array_equal(view.agent_pos, inner.locality_view(state.inner).agent_pos)
     key = jax.random.key(5)
     np.testing.assert_array_equal(env.greedy_actions(state, key), inner.greedy_actions(state.inner, key))
+
+
+def _random_rollout(benv, steps: int, key_seed: int = 2):
+    """Scan ``steps`` random-action steps of a Batched env; stacked outputs a learner reads."""
+    n_envs, shape, n_act = benv.num_envs, benv.env.action_shape, benv.action_space.n
+
+    def body(st, k):
+        st, ts = benv.step(st, jax.random.randint(k, (n_envs, *shape), 0, n_act))
+        return st, (ts.obs, ts.reward, ts.terminated, ts.truncated, ts.info["final_obs"],
+                    ts.info["final_global_state"], ts.info["episode_return"], ts.info["episode_length"],
+                    ts.info["components"])
+
+    st, _ = benv.reset(jax.random.key(1))
+    return jax.lax.scan(body, st, jax.random.split(jax.random.key(key_seed), steps))[1]
+
+
+def test_compacted_autoreset_is_bit_identical_to_full_reset():
+    """Resetting only ended envs (and all on overflow) gives vmap(AutoReset.step)'s outputs."""
+    env = swarm_bench.make("catmouse-grid", max_steps=7)
+    full = Batched(AutoReset(env), 24, reset_capacity=24)
+    compact = Batched(AutoReset(env), 24, reset_capacity=3)
+    assert compact.reset_capacity == 3 and Batched(AutoReset(env), 24).reset_capacity == 3  # ceil(24 / 8)
+    a = jax.jit(lambda: _random_rollout(full, 40))()
+    b = jax.jit(lambda: _random_rollout(compact, 40))()
+    done = np.asarray(a[2] | a[3]).sum(axis=1)
+    # Both branches ran: steps with 1..3 ended envs (compacted) and steps with more (overflow).
+    assert np.any((done > 0) & (done <= 3)) and np.any(done > 3)
+    for x, y in zip(a, b, strict=True):
+        np.testing.assert_array_equal(np.asarray(x), np.asarray(y))
+
+
+def test_compacted_autoreset_syncs_over_a_named_vmap():
+    """Under vmap(axis_name=...) the branch is chosen once for all members, same results."""
+    env = swarm_bench.make("catmouse-grid", max_steps=5, n_mice=1)  # one mouse: frequent early ends
+    benv = Batched(AutoReset(env), 8, reset_capacity=4, sync_axis="seeds")
+
+    def one(seed):
+        return _random_rollout(benv, 12, key_seed=seed)
+
+    both = jax.jit(jax.vmap(one, axis_name="seeds"))(jnp.arange(2))
+    plain = Batched(AutoReset(env), 8, reset_capacity=8)
+    ref = jax.jit(jax.vmap(lambda seed: _random_rollout(plain, 12, key_seed=seed)))(jnp.arange(2))
+    # Outside any named vmap, sync_axis is ignored (the axis name is unbound).
+    alone = jax.jit(lambda: _random_rollout(benv, 12, key_seed=1))()
+    done = np.asarray(ref[2] | ref[3]).sum(axis=-1)  # [seed, step]
+    # Some step needed the full reset in one member only: the shared branch mattered.
+    assert np.any((done[0] > 4) != (done[1] > 4)) and np.any((done > 0) & (done <= 4))
+    for x, y, z in zip(both, ref, alone, strict=True):
+        np.testing.assert_array_equal(np.asarray(x), np.asarray(y))
+        np.testing.assert_array_equal(np.asarray(x)[1], np.asarray(z))
+    with pytest.raises(ValueError, match="reset_capacity"):
+        Batched(AutoReset(env), 8, reset_capacity=0)

@@ -38,7 +38,7 @@ from swarm_bench.envs.grid.common import (
     distinct_cells,
     in_grid,
     index_from_bits,
-    window_counts,
+    window_hits,
 )
 
 
@@ -208,8 +208,12 @@ class CatMouseGrid(Env):
         """``[n_cats, obs_dim]``: window counts of cats and uncaught mice, own cell, id, time."""
         cfg = self.cfg
         r = cfg.obs_radius
-        cats = window_counts(state.cat_pos, state.cat_pos, jnp.ones((cfg.n_cats,)), r)
-        mice = window_counts(state.cat_pos, state.mouse_pos, (~state.caught).astype(jnp.float32), r)
+        # One window pass over cats and mice together, integer sums (as in lumberjacks):
+        # the same counts as two window_counts calls, cheaper on CPUs.
+        n = cfg.n_cats
+        hit = window_hits(state.cat_pos, jnp.concatenate([state.cat_pos, state.mouse_pos], axis=0), r)
+        cats = jnp.sum(hit[:, :n], axis=1, dtype=jnp.int32).astype(jnp.float32)
+        mice = jnp.sum(hit[:, n:] & ~state.caught[None, :, None], axis=1, dtype=jnp.int32).astype(jnp.float32)
         own = state.cat_pos.astype(jnp.float32) / max(cfg.grid_size - 1, 1)
         ids = jnp.eye(cfg.n_cats, dtype=jnp.float32)
         tfrac = jnp.full((cfg.n_cats, 1), state.t / cfg.max_steps, jnp.float32)
