@@ -114,7 +114,12 @@ def test_real_board_loads_and_matches_installed_tasks():
     assert b.task_ids == TASKS and b.min_seeds == 5 and b.protocol.episodes_per_seed == 1000
     assert [t.config_hash for t in b.tasks] == [HASHES[t] for t in TASKS]
     assert all(t.env_steps == 300_000 for t in b.tasks)
-    assert b.task("catmouse-grid-v0").reference.reference == 74.9
+    # The fixed reference scores are the IPPO baseline entry's means (to the 3 decimals written).
+    sub = json.loads((board_mod.submissions_dir() / "20261214_ippo" / "submission.json").read_text())
+    for t in b.tasks:
+        seeds = sub["results"][t.id]["seeds"].values()
+        mean = sum(sum(e["returns"]) / len(e["returns"]) for e in seeds) / len(seeds)
+        assert t.reference.reference_name == "ippo" and abs(t.reference.reference - mean) < 1e-3
     assert b.baseline_submissions == ("20261214_ppo", "20261214_ippo", "20261214_ippo-belief",
                                       "20261214_mappo")
     assert board_mod.boards_dir() / "swarm-300k.toml" == Path(b.source)
