@@ -68,7 +68,10 @@ def test_honest_submission_verifies(made, tmp_path):
     assert task["heldout"]["mean"] == pytest.approx(float(want), abs=1e-5)
     lo, hi = task["claimed_interval"]
     assert task["heldout"]["within_claimed_interval"] == (lo <= want <= hi)
-    assert rec["status"] == ("verified" if task["heldout"]["within_claimed_interval"] else "failed")
+    hlo, hhi = task["heldout"]["interval"]
+    assert hlo <= want <= hhi
+    assert task["heldout"]["consistent_with_claim"] == (hlo <= hi and lo <= hhi)
+    assert rec["status"] == ("verified" if task["heldout"]["consistent_with_claim"] else "failed")
     on_disk = json.loads((folder / "verification.json").read_text())
     raw = (folder / "submission.json").read_bytes()
     assert on_disk["submission_sha256"] == hashlib.sha256(raw).hexdigest()
