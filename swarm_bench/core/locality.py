@@ -14,6 +14,7 @@ of observation (the original code let agents talk only to agents they also obser
 
 from __future__ import annotations
 
+import functools
 import math
 
 import jax
@@ -31,10 +32,15 @@ def pairwise_distance(a: jax.Array, b: jax.Array, metric: str) -> jax.Array:
     if metric not in METRICS:
         raise ValueError(f"unknown metric {metric!r}; choose one of {METRICS}")
     diff = a[:, None, :].astype(jnp.float32) - b[None, :, :].astype(jnp.float32)
+    # The coordinate axis is tiny (2 in every task) and is folded by hand: XLA's CPU
+    # backend hands a float reduction over it to YNNPACK, which took 8% of a whole
+    # catmouse-grid step for this one max (vmapped, batch 4096, 2-core CPU); an unrolled
+    # maximum/add fuses with its neighbours. Same values (a 2-term sum has one order).
+    coords = [diff[..., k] for k in range(diff.shape[-1])]
     if metric == "chebyshev":
-        return jnp.max(jnp.abs(diff), axis=-1)
+        return functools.reduce(jnp.maximum, [jnp.abs(c) for c in coords])
     # sqrt of a sum of squares; exact zeros on the diagonal are fine (no gradient use).
-    return jnp.sqrt(jnp.sum(diff * diff, axis=-1))
+    return jnp.sqrt(functools.reduce(jnp.add, [c * c for c in coords]))
 
 
 def within_radius(a: jax.Array, b: jax.Array, radius: float | jax.Array, metric: str) -> jax.Array:

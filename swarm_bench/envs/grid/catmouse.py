@@ -28,7 +28,7 @@ import numpy as np
 from flax import struct
 from gymnasium import spaces
 
-from swarm_bench.core import locality
+from swarm_bench.core import locality, rng
 from swarm_bench.core.config import param
 from swarm_bench.core.types import Env, LocalityView, Timestep
 from swarm_bench.envs.grid.common import (
@@ -36,6 +36,7 @@ from swarm_bench.envs.grid.common import (
     cell_counts,
     choice_from_bits,
     distinct_cells,
+    flat_bits,
     in_grid,
     index_from_bits,
     window_hits,
@@ -110,7 +111,7 @@ class CatMouseGrid(Env):
     # ------------------------------------------------------------------ API
     def reset(self, key: jax.Array) -> tuple[CatMouseGridState, Timestep]:
         """Place cats and mice on distinct uniformly random cells."""
-        key, k_place = jax.random.split(key)
+        key, k_place = rng.split(key)
         cfg = self.cfg
         cells = distinct_cells(k_place, cfg.grid_size, cfg.n_cats + cfg.n_mice)
         state = CatMouseGridState(
@@ -126,7 +127,7 @@ class CatMouseGrid(Env):
     def step(self, state: CatMouseGridState, actions: jax.Array) -> tuple[CatMouseGridState, Timestep]:
         """Mice move, then cats move by ``actions`` ``[n_cats]`` int, then catches."""
         actions = self.check_actions(actions)
-        key, k_mice = jax.random.split(state.key)
+        key, k_mice = rng.split(state.key)
         mouse_pos = self._move_mice(k_mice, state)
         a = jnp.clip(actions, 0, len(KING_MOVES) - 1)
         cat_pos = jnp.clip(state.cat_pos + self._moves[a], 0, self.cfg.grid_size - 1)
@@ -182,7 +183,7 @@ class CatMouseGrid(Env):
         cfg = self.cfg
         m = cfg.n_mice
         # One block of raw bits per step: columns = pick a cat, flee move, wander move.
-        bits = jax.random.bits(key, (m, 3), jnp.uint32)
+        bits = flat_bits(key, (m, 3))
         pos = state.mouse_pos
         seen = locality.observation_mask(pos, state.cat_pos, cfg.mouse_radius, "chebyshev")  # [m, n]
         any_seen = jnp.any(seen, axis=1)

@@ -10,6 +10,8 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
+from swarm_bench.core import rng
+
 #: Action index -> (d_row, d_col) for 9-move tasks: stay, then the 8 king moves in
 #: reading order (up-left, up, up-right, left, right, down-left, down, down-right).
 KING_MOVES = np.array(
@@ -117,9 +119,30 @@ def distinct_cells(key: jax.Array, grid_size: int, n: int) -> jax.Array:
     exchangeable (early slots lean to low cell indices) and callers give the first
     slots to cats and the rest to mice. Needs ``n <= grid_size^2``.
     """
-    bits = jax.random.bits(key, (2, n), jnp.uint32)
+    bits = flat_bits(key, (2, n))
     cells = floyd_distinct_cells(bits[0], grid_size, n)
-    return cells[jnp.argsort(bits[1])]
+    return cells[stable_argsort(bits[1])]
+
+
+#: Up to this length :func:`stable_argsort` ranks by pairwise compares instead of sorting.
+_RANK_SORT_MAX = 64
+
+
+def stable_argsort(keys: jax.Array) -> jax.Array:
+    """``jnp.argsort(keys, stable=True)`` for a 1-D ``keys`` ``[n]``, the same permutation.
+
+    For ``n <= 64`` each element's rank is counted from ``[n, n]`` compares (ties go to
+    the lower index, as in a stable sort) and the permutation is read off the ranks:
+    XLA's CPU sort is a serial comparator loop per vmapped row, which made a reset 4x
+    slower than everything else in it (vmapped, batch 512, 2-core CPU).
+    """
+    n = keys.shape[0]
+    if n > _RANK_SORT_MAX:
+        return jnp.argsort(keys, stable=True)
+    i = jnp.arange(n)
+    before = (keys[None, :] < keys[:, None]) | ((keys[None, :] == keys[:, None]) & (i[None, :] < i[:, None]))
+    rank = jnp.sum(before, axis=1, dtype=jnp.int32)  # rank[i] = final position of element i
+    return jnp.sum(jnp.where(rank[None, :] == i[:, None], i[None, :], 0), axis=1, dtype=jnp.int32)
 
 
 def uniform_choice(key: jax.Array, valid: jax.Array) -> jax.Array:
@@ -144,9 +167,37 @@ def choice_from_bits(bits: jax.Array, valid: jax.Array) -> jax.Array:
     """
     count = jnp.sum(valid, axis=-1).astype(jnp.uint32)
     r = (bits % jnp.maximum(count, 1)).astype(jnp.int32)
-    csum = jnp.cumsum(valid.astype(jnp.int32), axis=-1)
+    csum = _small_cumsum(valid.astype(jnp.int32))
     idx = jnp.argmax(valid & (csum == r[..., None] + 1), axis=-1)
     return jnp.where(count > 0, idx, 0).astype(jnp.int32)
+
+
+def _small_cumsum(x: jax.Array) -> jax.Array:
+    """``jnp.cumsum(x, axis=-1)`` of an int array; unrolled for a last axis of <= 16.
+
+    XLA's CPU backend lowers a cumsum to a reduce-window that took 7% of a whole
+    catmouse-grid step for an ``[6, 8]`` cumsum (vmapped, batch 4096, 2-core CPU); a
+    chain of adds over static slices fuses into one elementwise loop.
+    """
+    n = x.shape[-1]
+    if n > 16:
+        return jnp.cumsum(x, axis=-1)
+    parts = [x[..., 0]]
+    for k in range(1, n):
+        parts.append(parts[-1] + x[..., k])
+    return jnp.stack(parts, axis=-1)
+
+
+def flat_bits(key: jax.Array, shape: tuple[int, ...]) -> jax.Array:
+    """``jax.random.bits(key, shape, uint32)``, the same values, drawn as a flat vector.
+
+    With partitionable threefry (JAX's default) the bits of a multi-dimensional shape are
+    those of the flat shape in row-major order, but XLA's CPU backend lowers the
+    multi-dimensional counter iota 1.7-2.5x slower (vmapped, batch 4096, 2-core CPU);
+    :func:`swarm_bench.core.rng.bits` then hashes them unrolled.
+    ``tests/test_rng.py`` pins the equality.
+    """
+    return rng.bits(key, int(np.prod(shape))).reshape(shape)
 
 
 def index_from_bits(bits: jax.Array, n: int) -> jax.Array:
