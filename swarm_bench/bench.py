@@ -128,8 +128,9 @@ def bench_task(task_id: str, batches: list[int], steps: int = 100, repeats: int 
     device = jax.devices()[0].device_kind
     results = []
     for batch in batches:
-        cap = batch if full_reset else None  # capacity = batch: a full reset every step
-        env = Batched(AutoReset(swarm_bench.make(task_id, **overrides)), batch, reset_capacity=cap)
+        # full_reset: the plain vmap(AutoReset.step), which evaluates a reset for every env
+        # at every step (the A/B baseline of the compacted reset).
+        env = Batched(AutoReset(swarm_bench.make(task_id, **overrides)), batch, compact=not full_reset)
 
         def rollout(state, key, env=env, batch=batch):
             def body(carry, _):

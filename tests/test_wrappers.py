@@ -92,16 +92,18 @@ def _random_rollout(benv, steps: int, key_seed: int = 2):
 
 
 def test_compacted_autoreset_is_bit_identical_to_full_reset():
-    """Resetting only ended envs (and all on overflow) gives vmap(AutoReset.step)'s outputs."""
-    env = swarm_bench.make("catmouse-grid", max_steps=7)
-    full = Batched(AutoReset(env), 24, reset_capacity=24)
-    compact = Batched(AutoReset(env), 24, reset_capacity=3)
-    assert compact.reset_capacity == 3 and Batched(AutoReset(env), 24).reset_capacity == 3  # ceil(24 / 8)
+    """Every branch (no reset, each partial size, all) gives vmap(AutoReset.step)'s outputs."""
+    env = swarm_bench.make("catmouse-grid", max_steps=9, n_mice=1)  # early catches: varied counts
+    full = Batched(AutoReset(env), 24, compact=False)
+    compact = Batched(AutoReset(env), 24, reset_capacity=(1, 3))
+    assert compact.reset_capacities == (1, 3)
+    assert Batched(AutoReset(env), 24).reset_capacities == (1, 2, 6)  # ceil(24 / 64, / 16, / 4)
+    assert Batched(AutoReset(env), 4, reset_capacity=[4, 9]).reset_capacities == ()  # full reset only
     a = jax.jit(lambda: _random_rollout(full, 40))()
     b = jax.jit(lambda: _random_rollout(compact, 40))()
     done = np.asarray(a[2] | a[3]).sum(axis=1)
-    # Both branches ran: steps with 1..3 ended envs (compacted) and steps with more (overflow).
-    assert np.any((done > 0) & (done <= 3)) and np.any(done > 3)
+    # Every branch ran: steps with no ended env, 1, 2..3 (partial resets) and more (full).
+    assert np.any(done == 0) and np.any(done == 1) and np.any((done > 1) & (done <= 3)) and np.any(done > 3)
     for x, y in zip(a, b, strict=True):
         np.testing.assert_array_equal(np.asarray(x), np.asarray(y))
 
@@ -115,7 +117,7 @@ def test_compacted_autoreset_syncs_over_a_named_vmap():
         return _random_rollout(benv, 12, key_seed=seed)
 
     both = jax.jit(jax.vmap(one, axis_name="seeds"))(jnp.arange(2))
-    plain = Batched(AutoReset(env), 8, reset_capacity=8)
+    plain = Batched(AutoReset(env), 8, compact=False)
     ref = jax.jit(jax.vmap(lambda seed: _random_rollout(plain, 12, key_seed=seed)))(jnp.arange(2))
     # Outside any named vmap, sync_axis is ignored (the axis name is unbound).
     alone = jax.jit(lambda: _random_rollout(benv, 12, key_seed=1))()

@@ -61,10 +61,9 @@ def _fast_path(key: jax.Array) -> bool:
 def _hash_counters(key: jax.Array, n: int) -> tuple[jax.Array, jax.Array]:
     data = jax.random.key_data(key) if jax.dtypes.issubdtype(key.dtype, jax.dtypes.prng_key) else key
     lo = jnp.arange(n, dtype=jnp.uint32)
-    out = threefry2x32(data[..., 0], data[..., 1], jnp.zeros_like(lo), lo)
-    # Materialise the words once: XLA would otherwise fuse the ~100-op hash into each
-    # consumer and compute it again there.
-    return jax.lax.optimization_barrier(out)
+    # XLA fuses the unrolled hash into its consumers (recomputing a word where two read
+    # it); measured, that beat materialising the words through a one-trip loop.
+    return threefry2x32(data[..., 0], data[..., 1], jnp.zeros_like(lo), lo)
 
 
 def bits(key: jax.Array, n: int) -> jax.Array:

@@ -19,10 +19,12 @@ what the finished episode looked like in ``ts.info``:
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from typing import Any
 
 import jax
 import jax.numpy as jnp
+import numpy as np
 from flax import struct
 
 from swarm_bench.core.types import Env, Timestep
@@ -161,29 +163,52 @@ class Batched(_Delegate):
     **Compacted auto-reset.** Vmapping ``AutoReset.step`` evaluates a whole reset for
     every env at every step (``vmap`` turns the "episode ended?" branch into a select),
     which costs up to half of a step. When ``env`` is an :class:`AutoReset`, this class
-    instead gathers the envs whose episode ended (at most ``reset_capacity`` of them,
-    default ``ceil(num_envs / 8)``), resets only those and scatters the new episodes
-    back; a step where more envs ended falls back to resetting all (a real
-    ``lax.cond``, so only one branch runs). Each env is still reset from its own key by
-    the same function, so the results are those of ``vmap(AutoReset.step)``, bit for bit.
-    Vmapping a ``Batched`` again (e.g. over training seeds) would turn that ``cond`` into
-    a select of both branches: pass the outer ``vmap``'s ``axis_name`` as ``sync_axis``
-    so the branch is chosen once for all of them (``lax.pmax`` of the counts).
+    instead counts the envs whose episode ended and picks, with one ``lax.switch`` (only
+    the chosen branch runs), the smallest of these resets that holds them:
+
+    - none ended: no reset at all (most steps of tasks whose episodes end together at
+      the time limit, e.g. catmouse-continuous under a weak policy);
+    - at most ``c`` ended, for each capacity ``c`` of ``reset_capacity`` (default
+      ``ceil(num_envs / 64)``, ``ceil(num_envs / 16)``, ``ceil(num_envs / 4)``): gather
+      those envs, reset only them and scatter the new episodes back;
+    - more: reset all envs.
+
+    Each env is still reset from its own key by the same function, so the results are
+    those of ``vmap(AutoReset.step)``, bit for bit. Vmapping a ``Batched`` again (e.g.
+    over training seeds) would turn the ``switch`` into a select of every branch: pass
+    the outer ``vmap``'s ``axis_name`` as ``sync_axis`` so the branch is chosen once
+    for all of them (``lax.pmax`` of the counts).
+
+    Args:
+        env: the env to batch (an :class:`AutoReset` for the compacted reset).
+        num_envs: batch size, >= 1.
+        reset_capacity: one capacity or a sequence of them (each >= 1; those >=
+            ``num_envs`` are dropped: the full reset covers them). ``num_envs`` alone
+            (or a list of it) means a full reset on every step with any ended episode.
+        sync_axis: name of an enclosing ``vmap`` axis to choose the branch over.
+        compact: False gives the plain ``vmap(env.step)`` (for A/B measurements and
+            as the reference in tests).
     """
 
-    def __init__(self, env: Env, num_envs: int, reset_capacity: int | None = None,
-                 sync_axis: str | None = None):
+    def __init__(self, env: Env, num_envs: int, reset_capacity: int | Sequence[int] | None = None,
+                 sync_axis: str | None = None, compact: bool = True):
         super().__init__(env)
         if num_envs < 1:
             raise ValueError(f"num_envs must be >= 1, got {num_envs}")
         self.num_envs = int(num_envs)
         if reset_capacity is None:
-            reset_capacity = -(-self.num_envs // 8)
-        if reset_capacity < 1:
-            raise ValueError(f"reset_capacity must be >= 1, got {reset_capacity}")
-        self.reset_capacity = min(int(reset_capacity), self.num_envs)
+            caps = [-(-self.num_envs // d) for d in (64, 16, 4)]
+        elif isinstance(reset_capacity, (int, np.integer)):
+            caps = [int(reset_capacity)]
+        else:
+            caps = [int(c) for c in reset_capacity]
+        if not caps or min(caps) < 1:
+            raise ValueError(f"reset_capacity must be >= 1 (one int or a sequence of ints), "
+                             f"got {reset_capacity}")
+        #: Partial-reset sizes, ascending, each < num_envs (the full reset is always there).
+        self.reset_capacities = tuple(sorted({c for c in caps if c < self.num_envs}))
         self.sync_axis = sync_axis
-        self._compacted = isinstance(env, AutoReset) and self.reset_capacity < self.num_envs
+        self._compacted = bool(compact) and isinstance(env, AutoReset)
         self._reset = jax.vmap(env.reset)
         self._step = jax.vmap(env.step)
         self._global = jax.vmap(env.global_state)
@@ -214,16 +239,22 @@ class Batched(_Delegate):
         base = (inner, _reset_view(ts))
         reset_one = lambda k: (lambda st, t: (st, _reset_view(t)))(*env.env.reset(k))
 
-        def compact(_):
-            # Indices of the ended envs, padded with num_envs (dropped by the scatter).
-            idx = jnp.nonzero(done, size=self.reset_capacity, fill_value=self.num_envs)[0]
-            fresh = jax.vmap(reset_one)(inner.key[jnp.minimum(idx, self.num_envs - 1)])
-            return jax.tree.map(lambda b, x: b.at[idx].set(x, mode="drop"), base, fresh)
+        def compact(capacity):
+            def run(_):
+                # Indices of the ended envs, padded with num_envs (dropped by the scatter).
+                idx = jnp.nonzero(done, size=capacity, fill_value=self.num_envs)[0]
+                fresh = jax.vmap(reset_one)(inner.key[jnp.minimum(idx, self.num_envs - 1)])
+                return jax.tree.map(lambda b, x: b.at[idx].set(x, mode="drop"), base, fresh)
+            return run
 
         def full(_):
             return jax.vmap(reset_one)(inner.key)
 
-        new_inner, new_view = jax.lax.cond(n_done <= self.reset_capacity, compact, full, None)
+        # Branch 0: nothing ended, finish() selects nothing from the "new" episode.
+        branches = [lambda _: base, *(compact(c) for c in self.reset_capacities), full]
+        bounds = jnp.asarray([0, *self.reset_capacities], jnp.int32)
+        which = jnp.sum(n_done > bounds)  # 0 when none ended, len(bounds) when all must reset
+        new_inner, new_view = jax.lax.switch(which, branches, None)
         return jax.vmap(env.finish)(state, inner, ts, ep_ret, ep_len, new_inner, new_view)
 
     def global_state(self, state) -> jax.Array:
