@@ -67,7 +67,7 @@ def test_communication_is_independent_of_observation():
     np.testing.assert_array_equal(locality.locality_info(pos, 1, "chebyshev")["components"], [0, 1])
 
 
-@pytest.mark.parametrize("n", [1, 2, 5, 13])
+@pytest.mark.parametrize("n", [1, 2, 5, 13, 32, 40])
 def test_two_component_algorithms_agree_on_random_graphs(n):
     rng = np.random.default_rng(n)
     square = jax.jit(locality.connected_components)
@@ -84,6 +84,9 @@ def test_two_component_algorithms_agree_on_random_graphs(n):
         for k, i, j in itertools.product(range(n), repeat=3):
             reach[i, j] |= reach[i, k] and reach[k, j]
         np.testing.assert_array_equal(a[:, None] == a[None, :], reach)
+        # Bit-row and matmul closures agree (the bit rows serve n <= 32).
+        np.testing.assert_array_equal(locality.reachability(jnp.asarray(adj)), reach)
+        np.testing.assert_array_equal(locality._reachability_matmul(jnp.asarray(adj)), reach)
 
 
 def test_locality_is_jit_and_vmap_able():

@@ -84,16 +84,56 @@ def communication_graph(pos: jax.Array, radius: float | jax.Array, metric: str) 
 def reachability(adj: jax.Array) -> jax.Array:
     """Transitive closure of ``adj`` ``[n, n]`` including self: ``[n, n]`` bool.
 
-    Repeated squaring of (A + I): ceil(log2 n) boolean matrix products, so the cost is
-    O(n^3 log n) flops but only a handful of fused, parallel ops (fast on accelerators).
+    Repeated squaring of (A + I), ceil(log2 n) boolean products. Up to 32 agents each
+    row is one uint32 bit mask and a product is ``[n, n]`` shifts, selects and ors that
+    XLA fuses into a single kernel (:func:`_reachability_bits`); beyond, a float matmul
+    per product (:func:`_reachability_matmul`). The two agree exactly (tested).
     """
+    if adj.shape[-1] <= 32:
+        return _unpack_rows(_reachability_bits(adj), adj.shape[-1])
+    return _reachability_matmul(adj)
+
+
+def _reachability_matmul(adj: jax.Array) -> jax.Array:
+    """:func:`reachability` by float matmuls (any n)."""
     n = adj.shape[-1]
     r = jnp.logical_or(adj, jnp.eye(n, dtype=bool))
-    for _ in range(max(1, math.ceil(math.log2(max(n, 2))))):
-        # A float matmul is the fastest boolean product on every backend.
+    for _ in range(_squarings(n)):
         rf = r.astype(jnp.float32)
         r = (rf @ rf) > 0.5
     return r
+
+
+def _squarings(n: int) -> int:
+    return max(1, math.ceil(math.log2(max(n, 2))))
+
+
+def _reachability_bits(adj: jax.Array) -> jax.Array:
+    """``[n]`` uint32: bit j of row i is set iff j is reachable from i (self included), n <= 32.
+
+    Why: at 16 agents the four batched 16 x 16 float matmuls of the squaring were 9% of a
+    whole catmouse-continuous step on an H100 (batch 32768), memory-bound on their
+    ``[B, 16, 16]`` float operands; bit rows keep the operand at ``[B, 16]``.
+    """
+    n = adj.shape[-1]
+    bit = jnp.uint32(1) << jnp.arange(n, dtype=jnp.uint32)  # [n]
+    closed = jnp.logical_or(adj, jnp.eye(n, dtype=bool))
+    rows = _or_reduce(jnp.where(closed, bit[None, :], jnp.uint32(0)))
+    for _ in range(_squarings(n)):
+        # (R o R)[i] = OR of rows[j] over every j that row i reaches.
+        has = (rows[:, None] & bit[None, :]) != 0  # [n, n]
+        rows = _or_reduce(jnp.where(has, rows[None, :], jnp.uint32(0)))
+    return rows
+
+
+def _or_reduce(x: jax.Array) -> jax.Array:
+    """Bitwise OR over the last axis of a uint32 array."""
+    return jax.lax.reduce(x, jnp.uint32(0), jax.lax.bitwise_or, (x.ndim - 1,))
+
+
+def _unpack_rows(rows: jax.Array, n: int) -> jax.Array:
+    """``[n]`` uint32 bit rows -> ``[n, n]`` bool."""
+    return (rows[:, None] >> jnp.arange(n, dtype=jnp.uint32)[None, :]) & 1 == 1
 
 
 def connected_components(adj: jax.Array) -> jax.Array:
@@ -102,7 +142,13 @@ def connected_components(adj: jax.Array) -> jax.Array:
     The label of an agent is the smallest agent index in its component, so labels are
     canonical (two partitions are equal iff their label arrays are equal).
     """
-    return jnp.argmax(reachability(adj), axis=-1).astype(jnp.int32)
+    n = adj.shape[-1]
+    if n <= 32:
+        rows = _reachability_bits(adj)
+        # Lowest set bit = smallest reachable index (count trailing zeros of rows & -rows).
+        low = rows & (~rows + jnp.uint32(1))
+        return (31 - jax.lax.clz(low)).astype(jnp.int32)
+    return jnp.argmax(_reachability_matmul(adj), axis=-1).astype(jnp.int32)
 
 
 def connected_components_propagation(adj: jax.Array) -> jax.Array:

@@ -19,6 +19,7 @@ what the finished episode looked like in ``ts.info``:
 
 from __future__ import annotations
 
+import functools
 from collections.abc import Sequence
 from typing import Any
 
@@ -97,23 +98,31 @@ class AutoReset(_Delegate):
         return inner, ts, state.episode_return + ts.reward, state.episode_length + 1
 
     def finish(self, state: AutoResetState, inner: Any, ts: Timestep, ep_ret: jax.Array, ep_len: jax.Array,
-               new_inner: Any, new_view: tuple) -> tuple[AutoResetState, Timestep]:
+               new_inner: Any, new_view: tuple, selected: bool = False) -> tuple[AutoResetState, Timestep]:
         """Second half of :meth:`step`: switch to ``new_inner`` where ``ts`` ended the episode.
 
         ``new_inner`` / ``new_view`` (``(obs, comm, components)`` of the new episode's first
         timestep, see :func:`_reset_view`) are only read when the episode ended, so a
         batched caller may pass anything (e.g. the old state) for envs that did not end.
+        ``selected=True``: the caller already made them the continuing state and view
+        where the episode did not end (as :class:`Batched` does), so they are used as-is.
         """
         done = ts.done
         final_gs = self.env.global_state(inner)
         new_obs, new_comm, new_components = new_view
-        pick = lambda a, b: jax.tree.map(lambda x, y: jnp.where(done, x, y), a, b)
-        next_inner = pick(new_inner, inner)
-        out_obs = jnp.where(done, new_obs, ts.obs)
+        if selected:
+            next_inner, out_obs = new_inner, new_obs
+            comm, components = new_comm, new_components
+        else:
+            pick = lambda a, b: jax.tree.map(lambda x, y: jnp.where(done, x, y), a, b)
+            next_inner = pick(new_inner, inner)
+            out_obs = jnp.where(done, new_obs, ts.obs)
+            comm = jnp.where(done, new_comm, ts.info["comm"])
+            components = jnp.where(done, new_components, ts.info["components"])
         # Locality info describes the observation the agent will act on next.
         info = dict(ts.info)
-        info["comm"] = jnp.where(done, new_comm, ts.info["comm"])
-        info["components"] = jnp.where(done, new_components, ts.info["components"])
+        info["comm"] = comm
+        info["components"] = components
         new_state = AutoResetState(
             inner=next_inner,
             episode_return=jnp.where(done, 0.0, ep_ret),
@@ -239,6 +248,9 @@ class Batched(_Delegate):
         base = (inner, _reset_view(ts))
         reset_one = lambda k: (lambda st, t: (st, _reset_view(t)))(*env.env.reset(k))
 
+        # Every branch returns the state and view each env continues with (new episode
+        # where it ended, else the old one), so finish() selects nothing again: on an H100
+        # the second per-env select over state and observations was a tenth of a step.
         def compact(capacity):
             def run(_):
                 # Indices of the ended envs, padded with num_envs (dropped by the scatter).
@@ -248,14 +260,17 @@ class Batched(_Delegate):
             return run
 
         def full(_):
-            return jax.vmap(reset_one)(inner.key)
+            fresh = jax.vmap(reset_one)(inner.key)
+            pick = lambda x, y: jnp.where(done.reshape(done.shape + (1,) * (x.ndim - 1)), x, y)
+            return jax.tree.map(pick, fresh, base)
 
-        # Branch 0: nothing ended, finish() selects nothing from the "new" episode.
+        # Branch 0: nothing ended, every env continues as it is.
         branches = [lambda _: base, *(compact(c) for c in self.reset_capacities), full]
         bounds = jnp.asarray([0, *self.reset_capacities], jnp.int32)
         which = jnp.sum(n_done > bounds)  # 0 when none ended, len(bounds) when all must reset
-        new_inner, new_view = jax.lax.switch(which, branches, None)
-        return jax.vmap(env.finish)(state, inner, ts, ep_ret, ep_len, new_inner, new_view)
+        next_inner, next_view = jax.lax.switch(which, branches, None)
+        finish = functools.partial(env.finish, selected=True)
+        return jax.vmap(finish)(state, inner, ts, ep_ret, ep_len, next_inner, next_view)
 
     def global_state(self, state) -> jax.Array:
         """``[num_envs, global_state_size]``."""
