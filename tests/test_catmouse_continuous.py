@@ -338,6 +338,7 @@ def test_composed_scene_loads_in_plain_mujoco():
     assert not m.jnt_limited.any()
     assert m.opt.disableflags & mujoco.mjtDisableBit.mjDSBL_CONTACT
     assert m.opt.disableflags & mujoco.mjtDisableBit.mjDSBL_EULERDAMP
+    assert m.opt.disableflags & mujoco.mjtDisableBit.mjDSBL_CONSTRAINT
     assert m.opt.jacobian == mujoco.mjtJacobian.mjJAC_SPARSE
     assert m.opt.iterations == 1 and m.opt.ls_iterations == 4 and not m.opt.gravity.any()
     d = mujoco.MjData(m)
@@ -346,6 +347,31 @@ def test_composed_scene_loads_in_plain_mujoco():
     for _ in range(5):
         mujoco.mj_step(m, d)
     assert d.nefc == 0 and d.ncon == 0
+
+
+def test_disabled_constraint_stage_changes_no_result():
+    """The scene has no constraint rows, so the default constraint="disable" only skips work."""
+    import copy
+
+    from mujoco import mjx
+
+    fast = swarm_bench.make("catmouse-continuous", n_cats=3, n_mice=2)
+    slow = swarm_bench.make("catmouse-continuous", n_cats=3, n_mice=2)
+    m = copy.copy(slow.mj_model)
+    m.opt.disableflags = m.opt.disableflags & ~int(mujoco.mjtDisableBit.mjDSBL_CONSTRAINT)
+    slow.mjx_model = mjx.put_model(m)
+    slow._data0 = mjx.make_data(slow.mjx_model)
+    assert fast.mj_model.opt.disableflags & mujoco.mjtDisableBit.mjDSBL_CONSTRAINT
+
+    def rollout(env):
+        def body(state, key):
+            state, ts = env.step(state, jax.random.uniform(key, (3, 2), minval=-1.0, maxval=1.0))
+            return state, (state.qpos, state.qvel, ts.reward)
+        state, _ = env.reset(jax.random.key(4))
+        return jax.lax.scan(body, state, jax.random.split(jax.random.key(5), 40))[1]
+
+    for a, b in zip(jax.jit(lambda: rollout(fast))(), jax.jit(lambda: rollout(slow))(), strict=True):
+        np.testing.assert_array_equal(a, b)
 
 
 def test_overrides_are_validated():

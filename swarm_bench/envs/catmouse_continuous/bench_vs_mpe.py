@@ -130,8 +130,8 @@ def bench_stages(n_cats: int, n_mice: int, batch: int, steps: int, reps: int) ->
     import mujoco
     from mujoco import mjx
 
-    for label, edit in (("physics, constraint flag off", lambda m: setattr(
-            m.opt, "disableflags", m.opt.disableflags | int(mujoco.mjtDisableBit.mjDSBL_CONSTRAINT))),
+    for label, edit in (("physics, constraint stage on", lambda m: setattr(
+            m.opt, "disableflags", m.opt.disableflags & ~int(mujoco.mjtDisableBit.mjDSBL_CONSTRAINT))),
             ("physics, dense Jacobian", lambda m: setattr(
                 m.opt, "jacobian", int(mujoco.mjtJacobian.mjJAC_DENSE)))):
         m = copy.copy(env.mj_model)
