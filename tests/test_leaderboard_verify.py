@@ -88,6 +88,34 @@ def test_inflated_claim_fails(made, tmp_path):
     assert rec["status"] == "failed" and any("seed 1" in f for f in rec["flags"])
 
 
+def test_policy_good_only_on_the_public_keys_fails_on_held_out_keys(made, tmp_path, monkeypatch):
+    """An entry tuned to the public evaluation keys (e.g. picked among many runs by its public
+    score) re-evaluates exactly on them but not on secret keys: only the held-out check flags it.
+
+    Simulated by lowering every return the policy gets on keys other than the public ones.
+    """
+    from swarm_bench.leaderboard import verify as verify_mod
+
+    public = np.asarray(jax.random.key_data(evaluation.eval_keys(0, EPISODES)))
+    real = verify_mod._team_means
+
+    def overfit(runner, params_by_seed, keys):
+        out = real(runner, params_by_seed, keys)
+        if np.array_equal(np.asarray(jax.random.key_data(keys)), public):
+            return out
+        return {s: r - 100.0 for s, r in out.items()}
+
+    monkeypatch.setattr(verify_mod, "_team_means", overfit)
+    folder = _submission(made, tmp_path)
+    rec = verify_submission(folder, made[1], secret="s3cret")
+    task = rec["tasks"][TASK]
+    assert task["public"]["ok"]
+    assert not task["heldout"]["consistent_with_claim"] and not task["heldout"]["within_claimed_interval"]
+    assert rec["status"] == "failed" and any("held-out" in f for f in rec["flags"])
+    # Without the secret the same entry passes: the public keys alone cannot catch it.
+    assert verify_submission(folder, made[1], secret=None)["status"] == "public-only"
+
+
 def test_other_seeds_parameters_fail(made, tmp_path):
     """Seed 1's file holds seed 0's weights (with well-formed metadata): only re-evaluation catches it."""
     folder = _submission(made, tmp_path)
