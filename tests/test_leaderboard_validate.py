@@ -178,7 +178,7 @@ def test_committed_schema_is_generated():
 
 def test_valid_submission_conforms_to_schema_and_passes(tmp_path, board):
     folder, sub = make_submission(tmp_path)
-    probs = validate._Problems()
+    probs = validate.Problems()
     validate.check_schema(sub, json.loads(schema.schema_path().read_text()), "$", probs)
     assert probs == []
     assert validate_submission(folder, board) == []

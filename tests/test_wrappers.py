@@ -97,7 +97,9 @@ def test_compacted_autoreset_is_bit_identical_to_full_reset():
     full = Batched(AutoReset(env), 24, compact=False)
     compact = Batched(AutoReset(env), 24, reset_capacity=(1, 3))
     assert compact.reset_capacities == (1, 3)
-    assert Batched(AutoReset(env), 24).reset_capacities == (1, 2, 6)  # ceil(24 / 64, / 16, / 4)
+    assert Batched(AutoReset(env), 24).reset_capacities == ()  # ceil(24 / 64, / 16, / 4) all < 8
+    assert Batched(AutoReset(env), 4096).reset_capacities == (64, 256, 1024)
+    assert Batched(AutoReset(env), 100).reset_capacities == (25,)
     assert Batched(AutoReset(env), 4, reset_capacity=[4, 9]).reset_capacities == ()  # full reset only
     a = jax.jit(lambda: _random_rollout(full, 40))()
     b = jax.jit(lambda: _random_rollout(compact, 40))()

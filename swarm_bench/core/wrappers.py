@@ -178,8 +178,8 @@ class Batched(_Delegate):
     - none ended: no reset at all (most steps of tasks whose episodes end together at
       the time limit, e.g. catmouse-continuous under a weak policy);
     - at most ``c`` ended, for each capacity ``c`` of ``reset_capacity`` (default
-      ``ceil(num_envs / 64)``, ``ceil(num_envs / 16)``, ``ceil(num_envs / 4)``): gather
-      those envs, reset only them and scatter the new episodes back;
+      ``ceil(num_envs / 64)``, ``ceil(num_envs / 16)``, ``ceil(num_envs / 4)``, those of
+      at least 8): gather those envs, reset only them and scatter the new episodes back;
     - more: reset all envs.
 
     Each env is still reset from its own key by the same function, so the results are
@@ -206,12 +206,14 @@ class Batched(_Delegate):
             raise ValueError(f"num_envs must be >= 1, got {num_envs}")
         self.num_envs = int(num_envs)
         if reset_capacity is None:
-            caps = [-(-self.num_envs // d) for d in (64, 16, 4)]
+            # Partial resets of fewer than 8 envs save little and each branch is one more
+            # vmapped reset to compile, so small batches get only "none" and "all".
+            caps = [c for c in (-(-self.num_envs // d) for d in (64, 16, 4)) if c >= 8]
         elif isinstance(reset_capacity, (int, np.integer)):
             caps = [int(reset_capacity)]
         else:
             caps = [int(c) for c in reset_capacity]
-        if not caps or min(caps) < 1:
+        if reset_capacity is not None and (not caps or min(caps) < 1):
             raise ValueError(f"reset_capacity must be >= 1 (one int or a sequence of ints), "
                              f"got {reset_capacity}")
         #: Partial-reset sizes, ascending, each < num_envs (the full reset is always there).

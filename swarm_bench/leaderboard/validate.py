@@ -82,7 +82,9 @@ class Problem:
         return dataclasses.asdict(self)
 
 
-class _Problems(list):
+class Problems(list):
+    """Collects :class:`Problem` rows (``add(where, problem, fix)``); validate and verify share it."""
+
     def add(self, where: str, problem: str, fix: str) -> None:
         self.append(Problem(where, problem, fix))
 
@@ -128,7 +130,7 @@ def _read_limited(path: Path, limit: int) -> bytes | None:
         return fh.read(limit + 1)
 
 
-def parse_json_strict(data: bytes, name: str, probs: _Problems) -> tuple[bool, Any]:
+def parse_json_strict(data: bytes, name: str, probs: Problems) -> tuple[bool, Any]:
     """Parse ``data`` as UTF-8 JSON, adding problems for invalid JSON, duplicate keys and
     non-finite numbers. Returns ``(ok, obj)``; ``obj`` has NaN in place of bad numbers."""
     try:
@@ -206,7 +208,7 @@ def _kind(x: Any) -> str:
     return type(x).__name__
 
 
-def check_schema(x: Any, sch: dict[str, Any], where: str, probs: _Problems,
+def check_schema(x: Any, sch: dict[str, Any], where: str, probs: Problems,
                  root: dict[str, Any] | None = None) -> None:
     """Check ``x`` against ``sch`` (the JSON Schema subset of :mod:`.schema`), adding problems.
 
@@ -289,7 +291,7 @@ class _Scan:
     total: int
 
 
-def _scan(root: Path, probs: _Problems) -> _Scan:
+def _scan(root: Path, probs: Problems) -> _Scan:
     files: dict[str, int] = {}
     params: set[str] = set()
     total = 0
@@ -336,7 +338,7 @@ def _scan(root: Path, probs: _Problems) -> _Scan:
     return _Scan(files, params, total)
 
 
-def _check_dir_name(root: Path, probs: _Problems) -> str | None:
+def _check_dir_name(root: Path, probs: Problems) -> str | None:
     """The slug of a well-formed folder name, else None (with a problem added)."""
     m = SUBMISSION_DIR_RE.match(root.name)
     fix = "name the folder <yyyymmdd>_<slug> (the submission date and method.slug), e.g. 20261214_ippo"
@@ -352,7 +354,7 @@ def _check_dir_name(root: Path, probs: _Problems) -> str | None:
     return m.group("slug")
 
 
-def _read_json_file(root: Path, name: str, scan: _Scan, limit: int, probs: _Problems,
+def _read_json_file(root: Path, name: str, scan: _Scan, limit: int, probs: Problems,
                     required: bool) -> Any:
     if name not in scan.files:
         if required and not os.path.lexists(root / name):
@@ -373,7 +375,7 @@ def _read_json_file(root: Path, name: str, scan: _Scan, limit: int, probs: _Prob
 
 # --- board-dependent checks ---------------------------------------------------------------------
 
-def _check_url(url: str, probs: _Problems) -> None:
+def _check_url(url: str, probs: Problems) -> None:
     where = "$.code.url"
     fix = "give the https:// URL of the public code, without user name, password or spaces"
     if any(c.isspace() or ord(c) < 32 or ord(c) == 127 for c in url):
@@ -392,7 +394,7 @@ def _check_url(url: str, probs: _Problems) -> None:
         probs.add(where, "URL has no host name", fix)
 
 
-def _check_architecture(arch: dict[str, Any], where: str, probs: _Problems) -> None:
+def _check_architecture(arch: dict[str, Any], where: str, probs: Problems) -> None:
     from swarm_bench.baselines.config import ALGORITHMS, AlgoConfig
     from swarm_bench.core.config import apply_overrides
 
@@ -416,7 +418,7 @@ def _check_architecture(arch: dict[str, Any], where: str, probs: _Problems) -> N
 
 
 def _check_params_file(root: Path, rel: str, claimed_sha: Any, task: str, seed: int, algo: Any,
-                       scan: _Scan, probs: _Problems) -> None:
+                       scan: _Scan, probs: Problems) -> None:
     from swarm_bench.leaderboard.params_io import FORMAT, read_params_bytes
 
     if rel not in scan.files:
@@ -459,7 +461,7 @@ def _check_params_file(root: Path, rel: str, claimed_sha: Any, task: str, seed: 
 
 
 def _check_params_ref(root: Path, ref: Any, where: str, task: str, seed: int, algo: Any, scan: _Scan,
-                      referenced: set[str], probs: _Problems) -> None:
+                      referenced: set[str], probs: Problems) -> None:
     if not isinstance(ref, dict) or not isinstance(ref.get("file"), str):
         return  # the schema check reported it
     rel = ref["file"]
@@ -479,7 +481,7 @@ def _check_params_ref(root: Path, ref: Any, where: str, task: str, seed: int, al
 
 
 def _check_against_board(sub: dict[str, Any], board: Board, root: Path, slug: str | None, scan: _Scan,
-                         probs: _Problems, referenced: set[str]) -> None:
+                         probs: Problems, referenced: set[str]) -> None:
     ver = sub.get("swarm_bench_version")
     if isinstance(ver, str) and ver not in board.swarm_bench_versions:
         probs.add("$.swarm_bench_version", f"swarm-bench {ver} is not accepted by board {board.name}",
@@ -569,7 +571,7 @@ def _check_against_board(sub: dict[str, Any], board: Board, root: Path, slug: st
                   "submit the same seeds 0..N-1 for every task")
 
 
-def _check_verification(obj: Any, probs: _Problems) -> None:
+def _check_verification(obj: Any, probs: Problems) -> None:
     if not isinstance(obj, dict) or obj.get("format") != VERIFICATION_FORMAT:
         probs.add("verification.json", f"is not a {VERIFICATION_FORMAT} object",
                   "delete it and run 'swarm-bench leaderboard verify' to rewrite it")
@@ -582,7 +584,7 @@ def validate_submission(path: str | os.PathLike, board: Board | None = None) -> 
     ``board``); None loads the board the submission names from the repository's
     ``leaderboard/boards``. See the module docstring for the checks.
     """
-    probs = _Problems()
+    probs = Problems()
     root = Path(path)
     if root.is_symlink() or not root.is_dir():
         probs.add(".", f"{root} is {'a symbolic link' if root.is_symlink() else 'not a directory'}",

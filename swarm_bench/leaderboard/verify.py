@@ -195,13 +195,13 @@ def verify_submission(path: str | os.PathLike, board=None, secret: str | None = 
     from swarm_bench.baselines.run import device_description
     from swarm_bench.core.io import atomic_write_json
     from swarm_bench.leaderboard.board import load_board
-    from swarm_bench.leaderboard.validate import parse_json_strict, validate_submission
+    from swarm_bench.leaderboard.validate import Problems, parse_json_strict, validate_submission
 
     root = Path(path)
     raw = (root / "submission.json").read_bytes() if (root / "submission.json").is_file() else None
     if raw is None:
         raise ValueError(f"{root} has no submission.json; give a submission folder")
-    ok, sub = parse_json_strict(raw, "submission.json", _Sink())
+    ok, sub = parse_json_strict(raw, "submission.json", Problems())
     if not ok or not isinstance(sub, dict):
         raise ValueError(f"{root}/submission.json is not valid JSON; run 'swarm-bench leaderboard validate'")
     board = board or load_board(sub.get("board", ""))
@@ -235,13 +235,6 @@ def verify_submission(path: str | os.PathLike, board=None, secret: str | None = 
             rec["status"] = "verified" if secret is not None else "public-only"
     atomic_write_json(root / "verification.json", rec, indent=1)
     return rec
-
-
-class _Sink(list):
-    """Problem collector for :func:`parse_json_strict` (validate reports them properly)."""
-
-    def add(self, where: str, problem: str, fix: str) -> None:
-        self.append((where, problem, fix))
 
 
 def run(args: argparse.Namespace) -> int:
