@@ -11,7 +11,7 @@ import pytest
 import swarm_bench
 from swarm_bench.core import rng
 from swarm_bench.core.wrappers import AutoReset, Batched
-from swarm_bench.envs.grid.common import _small_cumsum, flat_bits, stable_argsort
+from swarm_bench.envs.grid.common import _small_cumsum, stable_argsort
 
 
 def _data(k):
@@ -43,7 +43,7 @@ def test_vmapped_and_jitted_match_too():
     got = jax.jit(jax.vmap(lambda k: rng.bits(k, 18)))(keys)
     np.testing.assert_array_equal(got, jax.vmap(lambda k: jax.random.bits(k, (18,), jnp.uint32))(keys))
     # Multi-dimensional shapes are the flat draw in row-major order.
-    np.testing.assert_array_equal(jax.vmap(lambda k: flat_bits(k, (6, 3)))(keys),
+    np.testing.assert_array_equal(jax.vmap(lambda k: rng.bits(k, (6, 3)))(keys),
                                   jax.vmap(lambda k: jax.random.bits(k, (6, 3), jnp.uint32))(keys))
 
 

@@ -49,32 +49,41 @@ def threefry2x32(k0: jax.Array, k1: jax.Array, x0: jax.Array, x1: jax.Array) -> 
     return x0, x1
 
 
+def _typed(key: jax.Array) -> bool:
+    """A typed key (``jax.random.key``) rather than a legacy raw ``uint32[2]`` one."""
+    return jax.dtypes.issubdtype(key.dtype, jax.dtypes.prng_key)
+
+
 def _fast_path(key: jax.Array) -> bool:
     """Whether ``key`` is a threefry key whose ``jax.random`` stream this module reproduces."""
     if not jax.config.jax_threefry_partitionable:
         return False
-    if jax.dtypes.issubdtype(key.dtype, jax.dtypes.prng_key):
+    if _typed(key):
         return str(jax.random.key_impl(key)) == "threefry2x32"
     return key.dtype == jnp.uint32 and key.shape[-1:] == (2,)  # legacy raw uint32[2] key
 
 
 def _hash_counters(key: jax.Array, n: int) -> tuple[jax.Array, jax.Array]:
-    data = jax.random.key_data(key) if jax.dtypes.issubdtype(key.dtype, jax.dtypes.prng_key) else key
+    data = jax.random.key_data(key) if _typed(key) else key
     lo = jnp.arange(n, dtype=jnp.uint32)
     # XLA fuses the unrolled hash into its consumers (recomputing a word where two read
     # it); measured, that beat materialising the words through a one-trip loop.
     return threefry2x32(data[..., 0], data[..., 1], jnp.zeros_like(lo), lo)
 
 
-def bits(key: jax.Array, n: int) -> jax.Array:
-    """``jax.random.bits(key, (n,), jnp.uint32)``: ``[n]`` uint32 random words.
+def bits(key: jax.Array, shape: int | tuple[int, ...]) -> jax.Array:
+    """``jax.random.bits(key, shape, jnp.uint32)``: uint32 random words of ``shape``.
 
-    ``key`` is a single (unbatched) key; ``vmap`` for batches.
+    ``key`` is a single (unbatched) key; ``vmap`` for batches. With partitionable
+    threefry the words of a multi-dimensional shape are those of the flat shape in
+    row-major order, so they are hashed flat and reshaped: XLA's CPU backend lowers
+    JAX's multi-dimensional counter iota 1.7-2.5x slower (vmapped, batch 4096, 2-core CPU).
     """
+    shape = (shape,) if isinstance(shape, int) else tuple(shape)
     if not _fast_path(key):
-        return jax.random.bits(key, (n,), jnp.uint32)
-    b0, b1 = _hash_counters(key, n)
-    return b0 ^ b1
+        return jax.random.bits(key, shape, jnp.uint32)
+    b0, b1 = _hash_counters(key, int(np.prod(shape)))
+    return (b0 ^ b1).reshape(shape)
 
 
 def split(key: jax.Array) -> tuple[jax.Array, jax.Array]:
@@ -84,7 +93,7 @@ def split(key: jax.Array) -> tuple[jax.Array, jax.Array]:
         return a, b
     b0, b1 = _hash_counters(key, 2)
     data = jnp.stack([b0, b1], axis=-1)  # [2, 2]: row i is new key i
-    if jax.dtypes.issubdtype(key.dtype, jax.dtypes.prng_key):
+    if _typed(key):
         impl = jax.random.key_impl(key)
         return jax.random.wrap_key_data(data[0], impl=impl), jax.random.wrap_key_data(data[1], impl=impl)
     return data[0], data[1]

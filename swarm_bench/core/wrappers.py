@@ -109,16 +109,10 @@ class AutoReset(_Delegate):
         """
         done = ts.done
         final_gs = self.env.global_state(inner)
-        new_obs, new_comm, new_components = new_view
-        if selected:
-            next_inner, out_obs = new_inner, new_obs
-            comm, components = new_comm, new_components
-        else:
-            pick = lambda a, b: jax.tree.map(lambda x, y: jnp.where(done, x, y), a, b)
-            next_inner = pick(new_inner, inner)
-            out_obs = jnp.where(done, new_obs, ts.obs)
-            comm = jnp.where(done, new_comm, ts.info["comm"])
-            components = jnp.where(done, new_components, ts.info["components"])
+        chosen = (new_inner, new_view)
+        if not selected:
+            chosen = _select(done, chosen, (inner, _reset_view(ts)))
+        next_inner, (out_obs, comm, components) = chosen
         # Locality info describes the observation the agent will act on next.
         info = dict(ts.info)
         info["comm"] = comm
@@ -156,6 +150,11 @@ class AutoReset(_Delegate):
         info.setdefault("episode_return", state.episode_return)
         info.setdefault("episode_length", state.episode_length)
         return ts.replace(info=info)
+
+
+def _select(done: jax.Array, new: Any, old: Any) -> Any:
+    """One env's pytree: ``new`` where its episode ended (``done``, scalar bool), else ``old``."""
+    return jax.tree.map(lambda x, y: jnp.where(done, x, y), new, old)
 
 
 def _reset_view(ts: Timestep) -> tuple[jax.Array, jax.Array, jax.Array]:
@@ -262,9 +261,7 @@ class Batched(_Delegate):
             return run
 
         def full(_):
-            fresh = jax.vmap(reset_one)(inner.key)
-            pick = lambda x, y: jnp.where(done.reshape(done.shape + (1,) * (x.ndim - 1)), x, y)
-            return jax.tree.map(pick, fresh, base)
+            return jax.vmap(_select)(done, jax.vmap(reset_one)(inner.key), base)
 
         # Branch 0: nothing ended, every env continues as it is.
         branches = [lambda _: base, *(compact(c) for c in self.reset_capacities), full]

@@ -36,7 +36,6 @@ from swarm_bench.envs.grid.common import (
     cell_counts,
     choice_from_bits,
     distinct_cells,
-    flat_bits,
     in_grid,
     index_from_bits,
     window_hits,
@@ -183,7 +182,7 @@ class CatMouseGrid(Env):
         cfg = self.cfg
         m = cfg.n_mice
         # One block of raw bits per step: columns = pick a cat, flee move, wander move.
-        bits = flat_bits(key, (m, 3))
+        bits = rng.bits(key, (m, 3))
         pos = state.mouse_pos
         seen = locality.observation_mask(pos, state.cat_pos, cfg.mouse_radius, "chebyshev")  # [m, n]
         any_seen = jnp.any(seen, axis=1)

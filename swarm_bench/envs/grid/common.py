@@ -119,7 +119,7 @@ def distinct_cells(key: jax.Array, grid_size: int, n: int) -> jax.Array:
     exchangeable (early slots lean to low cell indices) and callers give the first
     slots to cats and the rest to mice. Needs ``n <= grid_size^2``.
     """
-    bits = flat_bits(key, (2, n))
+    bits = rng.bits(key, (2, n))
     cells = floyd_distinct_cells(bits[0], grid_size, n)
     return cells[stable_argsort(bits[1])]
 
@@ -186,18 +186,6 @@ def _small_cumsum(x: jax.Array) -> jax.Array:
     for k in range(1, n):
         parts.append(parts[-1] + x[..., k])
     return jnp.stack(parts, axis=-1)
-
-
-def flat_bits(key: jax.Array, shape: tuple[int, ...]) -> jax.Array:
-    """``jax.random.bits(key, shape, uint32)``, the same values, drawn as a flat vector.
-
-    With partitionable threefry (JAX's default) the bits of a multi-dimensional shape are
-    those of the flat shape in row-major order, but XLA's CPU backend lowers the
-    multi-dimensional counter iota 1.7-2.5x slower (vmapped, batch 4096, 2-core CPU);
-    :func:`swarm_bench.core.rng.bits` then hashes them unrolled.
-    ``tests/test_rng.py`` pins the equality.
-    """
-    return rng.bits(key, int(np.prod(shape))).reshape(shape)
 
 
 def index_from_bits(bits: jax.Array, n: int) -> jax.Array:
