@@ -12,30 +12,37 @@ from pathlib import Path
 
 import numpy as np
 
-from swarm_bench.leaderboard.board import load_board
+from swarm_bench.leaderboard.board import Pin, load_board, pin_toml
 
 TASKS = (("catmouse-grid-v0", -20.0, 80.0), ("lumberjacks-grid-v0", -150.0, 50.0))
 BOARD_NAME = "test-board"
 
 
-def write_board(root: Path, baselines: tuple[str, ...] = ()) -> Path:
-    """Write ``<root>/boards/test-board.toml`` (two tasks, fixed references); return its path."""
+def pin_of(folder: Path, tier: str) -> Pin:
+    """The board pin of an already written submission folder (its files' current sha256)."""
+    ver = folder / "verification.json"
+    return Pin(folder.name, tier, hashlib.sha256((folder / "submission.json").read_bytes()).hexdigest(),
+               hashlib.sha256(ver.read_bytes()).hexdigest() if ver.is_file() else None)
+
+
+def write_board(root: Path, pins: tuple[Pin, ...] = ()) -> Path:
+    """Write ``<root>/boards/test-board.toml`` (two tasks, fixed references, ``pins``); return its path."""
     lines = [f'name = "{BOARD_NAME}"', "version = 1", 'description = "Synthetic board for tests."',
              'metric = "team_return"', "min_seeds = 5", 'swarm_bench_versions = ["0.1.0"]',
-             "baseline_submissions = [" + ", ".join(f'"{b}"' for b in baselines) + "]",
              "[protocol]", "episodes_per_seed = 20", "eval_seed = 0", "verify_tolerance = 1e-3"]
     for tid, rnd, ref in TASKS:
         lines += ["[[tasks]]", f'id = "{tid}"', 'config_hash = "0123456789ab"', "env_steps = 300000",
                   "[tasks.reference]", f"random = {rnd}", f"reference = {ref}", 'reference_name = "ippo"']
+    lines += [pin_toml(p) for p in pins]
     path = root / "boards" / f"{BOARD_NAME}.toml"
     path.parent.mkdir(parents=True, exist_ok=True)
     path.write_text("\n".join(lines) + "\n", encoding="utf-8")
     return path
 
 
-def load_test_board(root: Path, baselines: tuple[str, ...] = ()):
+def load_test_board(root: Path, pins: tuple[Pin, ...] = ()):
     """:func:`write_board` then load it with :func:`swarm_bench.leaderboard.board.load_board`."""
-    return load_board(write_board(root, baselines))
+    return load_board(write_board(root, pins))
 
 
 def seed_returns(level: float, seed: int, n_seeds: int = 5, n_episodes: int = 20, spread: float = 0.05):
@@ -93,21 +100,26 @@ XSS_NAME = "<img src=x onerror=alert(1)>"
 
 
 def standard_site(root: Path) -> tuple[Path, Path, dict[str, float]]:
-    """Board + four submissions (one baseline, one verified, one XSS-named, one reported).
+    """Board + four ranked submissions (one baseline, three verified, one of them XSS-named).
 
-    Returns ``(board_path, submissions_dir, {folder: level})``.
+    Every entry is pinned in the board (the tier comes from the pins, never from the
+    folder). Returns ``(board_path, submissions_dir, {folder: level})``.
     """
     baseline = "20260101_base"
-    board_path = write_board(root, baselines=(baseline,))
     subs = root / "submissions"
     levels = {baseline: 1.0, "20260102_strong": 1.6, "20260103_weak": -0.3, "20260104_xss": 0.6}
-    write_submission(subs, baseline, submission("base", "Base line", seed_returns(1.0, 1)))
-    write_submission(subs, "20260102_strong",
-                     submission("strong", "Strong", seed_returns(1.6, 2), env_steps=300000),
-                     verification_status="verified")
+    base = write_submission(subs, baseline, submission("base", "Base line", seed_returns(1.0, 1)))
+    strong = write_submission(subs, "20260102_strong",
+                              submission("strong", "Strong", seed_returns(1.6, 2), env_steps=300000),
+                              verification_status="verified")
     # 4500 steps per task -> 9000 per seed: sorts first numerically, last as text ("9000" > "600000").
-    write_submission(subs, "20260103_weak", submission("weak", "Weak", seed_returns(-0.3, 3), env_steps=4500))
-    write_submission(subs, "20260104_xss", submission("xss", XSS_NAME, seed_returns(0.6, 4),
-                                                      url="javascript:alert(1)",
-                                                      description='"><script>alert(2)</script>'))
+    weak = write_submission(subs, "20260103_weak",
+                            submission("weak", "Weak", seed_returns(-0.3, 3), env_steps=4500),
+                            verification_status="verified")
+    xss = write_submission(subs, "20260104_xss", submission("xss", XSS_NAME, seed_returns(0.6, 4),
+                                                            url="javascript:alert(1)",
+                                                            description='"><script>alert(2)</script>'),
+                           verification_status="verified")
+    board_path = write_board(root, pins=(pin_of(base, "baseline"), pin_of(strong, "verified"),
+                                         pin_of(weak, "verified"), pin_of(xss, "verified")))
     return board_path, subs, levels

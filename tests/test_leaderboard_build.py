@@ -1,7 +1,6 @@
 """Leaderboard scoring and site build: determinism, escaping, ranks, tiers, independence."""
 
 import argparse
-import copy
 import csv
 import hashlib
 import io
@@ -16,7 +15,7 @@ import leaderboard_fixtures as F
 import numpy as np
 import pytest
 
-from swarm_bench.leaderboard import build, render, scoring
+from swarm_bench.leaderboard import build, render, scoring, trust
 
 
 def _run_build(subs: Path, out: Path, board_path: Path) -> int:
@@ -134,7 +133,7 @@ def test_markdown_table_survives_hostile_names(tmp_path):
     board = F.load_test_board(tmp_path)
     hostile = "pipe | star *x* <script>alert(1)</script>\nnewline"
     obj = F.submission("a", hostile, F.seed_returns(0.5, 1))
-    subs = [scoring.SubmissionInput("20260101_a", obj, "reported")]
+    subs = [scoring.SubmissionInput("20260101_a", obj, "verified")]
     md = render.render_markdown(board, scoring.score_entries(board, subs, n_boot=200))
     rows = [ln for ln in md.splitlines() if ln.startswith("| 1 |")]
     assert len(rows) == 1
@@ -151,7 +150,7 @@ def test_csv_formula_injection(tmp_path):
     assert render.csv_cell(-0.25) == -0.25 and render.csv_cell(None) == ""
     board = F.load_test_board(tmp_path)
     obj = F.submission("a", "=cmd|' /C calc'!A0", F.seed_returns(-0.3, 1), url="@evil")
-    subs = [scoring.SubmissionInput("20260101_a", obj, "reported")]
+    subs = [scoring.SubmissionInput("20260101_a", obj, "verified")]
     text = render.render_csv(board, scoring.score_entries(board, subs, n_boot=200))
     header, row = list(csv.reader(io.StringIO(text)))
     cell = dict(zip(header, row, strict=True))
@@ -176,7 +175,7 @@ def test_seed_score_is_normalised_mean_of_returns(tmp_path):
     seeds = {tid: {"0": [rnd, ref], "1": [ref, ref, ref], "2": [rnd]},  # means: mid, ref, random
              tid2: {"0": [ref2], "1": [rnd2], "2": [rnd2 + 2 * (ref2 - rnd2)]}}
     e = scoring.score_submission(board, scoring.SubmissionInput("20260101_a", F.submission("a", "A", seeds),
-                                                                "reported"), n_boot=100)
+                                                                "verified"), n_boot=100)
     np.testing.assert_allclose(e["tasks"][tid]["seed_mean_return"], [(rnd + ref) / 2, ref, rnd])
     np.testing.assert_allclose(e["tasks"][tid]["seed_score"], [0.5, 1.0, 0.0], atol=1e-15)
     np.testing.assert_allclose(e["tasks"][tid2]["seed_score"], [1.0, 0.0, 2.0], atol=1e-15)
@@ -192,7 +191,7 @@ def test_ranks_and_ties_on_crafted_data(tmp_path):
     assert scoring.assign_ranks([[1, 1], [1, 1], [0, 0]]) == [1, 1, 3]  # touching closed intervals overlap
     assert scoring.assign_ranks([]) == []
     # Constant scores give zero-width intervals: equal levels tie, lower levels do not.
-    subs = [scoring.SubmissionInput(f"2026010{i}_{s}", _const_sub(s, lv), "reported")
+    subs = [scoring.SubmissionInput(f"2026010{i}_{s}", _const_sub(s, lv), "verified")
             for i, (s, lv) in enumerate([("c", 0.5), ("b", 1.0), ("a", 1.0), ("d", 0.25)], start=1)]
     entries = scoring.score_entries(board, subs, n_boot=200)
     assert [(e["folder"], e["rank"]) for e in entries] == [
@@ -212,55 +211,156 @@ def test_noisy_overlap_shares_rank(site):
     board = F.load_test_board(site["root"] / "b2")
     subs = [scoring.SubmissionInput(f"2026010{i}_m{i}", F.submission(f"m{i}", f"M{i}",
                                                                      F.seed_returns(1.0, 10 + i, spread=0.2)),
-                                    "reported") for i in (1, 2)]
+                                    "verified") for i in (1, 2)]
     entries = scoring.score_entries(board, subs, n_boot=2000)
     a, b = entries[0]["aggregate"]["ci"], entries[1]["aggregate"]["ci"]
     assert max(a[0], b[0]) <= min(a[1], b[1])
     assert [e["rank"] for e in entries] == [1, 1]
 
 
-def test_tiers(tmp_path):
-    base = "20260101_base"
-    board = F.load_test_board(tmp_path, baselines=(base,))
+def test_tiers_come_only_from_board_pins(tmp_path):
     subs = tmp_path / "subs"
     obj = F.submission("x", "X", F.seed_returns(0.5, 1))
-    F.write_submission(subs, base, dict(obj, method={"name": "B", "slug": "base", "description": ""}),
+    base = F.write_submission(subs, "20260101_base", dict(obj, method={"name": "B", "slug": "base",
+                                                                       "description": ""}))
+    ver = F.write_submission(subs, "20260102_ver", F.submission("v", "V", F.seed_returns(0.6, 2)),
+                             verification_status="verified")
+    edited = F.write_submission(subs, "20260107_edited", F.submission("e", "E", F.seed_returns(0.7, 3)),
+                                verification_status="verified")
+    swapped = F.write_submission(subs, "20260108_swapped", F.submission("s", "S", F.seed_returns(0.8, 4)),
+                                 verification_status="verified")
+    pins = (F.pin_of(base, "baseline"), F.pin_of(ver, "verified"), F.pin_of(edited, "verified"),
+            F.pin_of(swapped, "verified"))
+    board = F.load_test_board(tmp_path, pins)
+    # Unpinned: a self-written "verified" record, a failed one, none, an unreadable one.
+    F.write_submission(subs, "20260103_self", F.submission("s3", "S3", F.seed_returns(0.1, 5)),
+                       verification_status="verified")
+    F.write_submission(subs, "20260104_failed", F.submission("f", "F", F.seed_returns(0.2, 6)),
                        verification_status="failed")
-    F.write_submission(subs, "20260102_ver", obj, verification_status="verified")
-    F.write_submission(subs, "20260103_stale", obj, verification_status="verified", sha_override="0" * 64)
-    F.write_submission(subs, "20260104_failed", obj, verification_status="failed")
-    F.write_submission(subs, "20260105_none", obj)
-    F.write_submission(subs, "20260106_broken", obj)
+    F.write_submission(subs, "20260105_none", F.submission("n", "N", F.seed_returns(0.3, 7)))
+    F.write_submission(subs, "20260106_broken", F.submission("b", "B", F.seed_returns(0.4, 8)))
     (subs / "20260106_broken" / "verification.json").write_text("{not json")
-    # A verified file whose submission.json was edited afterwards loses the tier.
-    F.write_submission(subs, "20260107_edited", obj, verification_status="verified")
-    (subs / "20260107_edited" / "submission.json").write_bytes(
-        (subs / "20260107_edited" / "submission.json").read_bytes() + b"\n")
-    other = copy.deepcopy(obj)
+    # A pinned entry whose submission.json was edited afterwards loses the tier ...
+    (edited / "submission.json").write_bytes((edited / "submission.json").read_bytes() + b"\n")
+    # ... and so does one whose verification record was replaced (even by a "verified" one).
+    (swapped / "verification.json").write_text((swapped / "verification.json").read_text() + " ")
+    other = F.submission("o", "O", F.seed_returns(0.9, 9))
     other["board"] = "another-board"
-    F.write_submission(subs, "20260108_other", other)
+    F.write_submission(subs, "20260109_other", other)
     loaded, notes = build.load_submissions(subs, board)
     tiers = {s.folder: s.tier for s in loaded}
-    assert tiers == {base: "baseline", "20260102_ver": "verified", "20260103_stale": "reported",
+    assert tiers == {"20260101_base": "baseline", "20260102_ver": "verified", "20260103_self": "reported",
                      "20260104_failed": "reported", "20260105_none": "reported",
-                     "20260106_broken": "reported", "20260107_edited": "reported"}
-    assert any("20260108_other" in n and "skipped" in n for n in notes)
-    assert any("20260106_broken" in n for n in notes)
+                     "20260106_broken": "reported", "20260107_edited": "reported",
+                     "20260108_swapped": "reported"}
+    assert any("20260109_other" in n and "skipped" in n for n in notes)
+    assert any("20260103_self" in n and "not accepted from a submitter" in n for n in notes)
+    assert any("20260107_edited" in n and "no longer a verified" in n for n in notes)
+    assert any("20260108_swapped" in n and "verification.json sha256" in n for n in notes)
+    # A verification record alone never grants a tier, whatever it says.
     raw = b'{"a": 1}'
-    v = {"format": scoring.VERIFICATION_FORMAT, "status": "verified",
-         "submission_sha256": hashlib.sha256(raw).hexdigest()}
-    assert scoring.assign_tier("20260109_z", board, raw, v) == "verified"
-    assert scoring.assign_tier("20260109_z", board, raw, dict(v, format="other")) == "reported"
+    v = json.dumps({"format": scoring.VERIFICATION_FORMAT, "status": "verified",
+                    "submission_sha256": hashlib.sha256(raw).hexdigest()}).encode()
+    assert scoring.assign_tier("20260110_z", board, raw, v) == "reported"
+
+
+def _inflated_probe_site(tmp_path):
+    """The issue's probes 1-3: a self-verified 500/episode claim, a tampered baseline, a copy."""
+    subs = tmp_path / "subs"
+    base = F.write_submission(subs, "20260101_base", F.submission("base", "Base", F.seed_returns(1.0, 1)))
+    honest = F.write_submission(subs, "20260102_honest", F.submission("honest", "Honest",
+                                                                      F.seed_returns(0.8, 2)))
+    board_path = F.write_board(tmp_path, (F.pin_of(base, "baseline"), F.pin_of(honest, "baseline")))
+    claim = F.submission("claim", "Claim", {t: {k: [500.0] * 20 for k in map(str, range(5))}
+                                            for t, _, _ in F.TASKS})
+    F.write_submission(subs, "20260103_claim", claim, verification_status="verified")
+    F.write_submission(subs, "20260104_copy", dict(json.loads((base / "submission.json").read_text()),
+                                                   method={"name": "Copy", "slug": "copy",
+                                                           "description": ""}))
+    sub = json.loads((honest / "submission.json").read_text())
+    for res in sub["results"].values():
+        for e in res["seeds"].values():
+            e["returns"] = [r + 1000.0 for r in e["returns"]]
+    (honest / "submission.json").write_text(json.dumps(sub, indent=1))
+    return board_path, subs
+
+
+def test_inflated_claims_never_rank_above_pinned_entries(tmp_path):
+    board_path, subs = _inflated_probe_site(tmp_path)
+    out = tmp_path / "out"
+    assert _run_build(subs, out, board_path) == 0
+    data = json.loads((out / "leaderboard.json").read_text())
+    assert [(e["folder"], e["rank"], e["tier"]) for e in data["entries"]] == [
+        ("20260101_base", 1, "baseline")]
+    apart = {e["folder"]: e for e in data["unverified"]}
+    # The self-verified 500/episode claim and the tampered (+1000) baseline are unranked claims.
+    assert set(apart) == {"20260102_honest", "20260103_claim", "20260104_copy"}
+    assert all(e["rank"] is None and e["tier"] == "reported" for e in apart.values())
+    assert apart["20260103_claim"]["aggregate"]["iqm"] > data["entries"][0]["aggregate"]["iqm"]
+    assert apart["20260104_copy"]["flags"] == [
+        f"duplicate: {F.TASKS[0][0]} seed 0 has the same returns as 20260101_base ({F.TASKS[0][0]} seed 0)"]
+    md = (out / "leaderboard.md").read_text()
+    assert md.index("[Base]") < md.index("## Unverified claims") < md.index("[Claim]")
+    assert "## Flags" in md and "20260104\\_copy: duplicate" in md
+    html = (out / "index.html").read_text()
+    ranked_table = html[html.index('<table id="leaderboard">'):html.index('<table id="unverified">')]
+    assert "20260101_base" in ranked_table and "20260103_claim" not in ranked_table
+    rows = list(csv.reader(io.StringIO((out / "leaderboard.csv").read_text())))
+    assert (rows[1][0], rows[1][1]) == ("1", "20260101_base")
+    assert {r[1]: (r[0], r[-1][:10]) for r in rows[2:]} == {
+        "20260102_honest": ("", ""), "20260103_claim": ("", ""), "20260104_copy": ("", "duplicate:")}
+
+
+def test_duplicates_by_params_and_by_returns(tmp_path):
+    obj = F.submission("a", "A", F.seed_returns(0.5, 1))
+    sha = "ab" * 32
+    obj["results"][F.TASKS[1][0]]["seeds"]["3"]["params"] = {"file": "x", "sha256": sha}
+    other = F.submission("b", "B", F.seed_returns(0.6, 2))
+    other["results"][F.TASKS[1][0]]["seeds"]["0"]["params"] = {"file": "y", "sha256": sha}
+    fresh = F.submission("c", "C", F.seed_returns(0.6, 3))
+    t0 = F.TASKS[0][0]
+    partial = F.submission("d", "D", F.seed_returns(0.7, 4))
+    partial["results"][t0]["seeds"]["2"]["returns"] = list(obj["results"][t0]["seeds"]["4"]["returns"])
+    flags = trust.duplicate_flags([("20260105_b", other, False), ("20260101_a", obj, False),
+                                   ("20260103_c", fresh, False), ("20260104_d", partial, False)])
+    assert flags == {
+        "20260105_b": [f"duplicate: {F.TASKS[1][0]} seed 0 has the same parameters as 20260101_a "
+                       f"({F.TASKS[1][0]} seed 3)"],
+        "20260104_d": [f"duplicate: {t0} seed 2 has the same returns as 20260101_a ({t0} seed 4)"]}
+    # A pinned entry is the original even when its folder sorts later.
+    flags = trust.duplicate_flags([("20260101_a", obj, False), ("20260109_z", obj, True)])
+    assert set(flags) == {"20260101_a"}
+
+
+def test_build_reports_every_bad_folder_and_survives_deep_json(tmp_path):
+    board_path = F.write_board(tmp_path)
+    subs = tmp_path / "subs"
+    good = F.submission("ok", "OK", F.seed_returns(0.5, 1))
+    F.write_submission(subs, "20260101_ok", good)
+    for depth, folder in ((600, "20260102_deep"), (5000, "20260103_deeper")):
+        F.write_submission(subs, folder, dict(good, hyperparameters=json.loads("[" * 100 + "]" * 100)))
+        raw = (subs / folder / "submission.json").read_text()
+        (subs / folder / "submission.json").write_text(raw.replace('"hyperparameters": [',
+                                                                   '"hyperparameters": [' + "[" * depth, 1)
+                                                       .replace("]", "]" * (depth + 1), 1))
+    (subs / "not-a-submission").mkdir()
+    with pytest.raises(ValueError) as err:
+        _run_build(subs, tmp_path / "out", board_path)
+    msg = str(err.value)
+    assert msg.startswith("3 submission folder(s) cannot be built")
+    assert "20260102_deep" in msg and "20260103_deeper" in msg and "more than the limit 32" in msg
+    assert "not-a-submission" in msg and "yyyymmdd" in msg
+    assert not (tmp_path / "out").exists()
 
 
 def test_adding_an_entry_leaves_other_scores_unchanged(tmp_path):
     board = F.load_test_board(tmp_path)
     subs = [scoring.SubmissionInput(f"2026010{i}_s{i}", F.submission(f"s{i}", f"S{i}", F.seed_returns(lv, i)),
-                                    "reported") for i, lv in enumerate([1.0, 0.7, 0.4], start=1)]
+                                    "verified") for i, lv in enumerate([1.0, 0.7, 0.4], start=1)]
     before = {e["folder"]: e for e in scoring.score_entries(board, subs, n_boot=500)}
     for extra_level in (0.1, 5.0):  # a new last entry, then a new (far ahead) leader
         obj = F.submission("new", "New", F.seed_returns(extra_level, 9))
-        new = scoring.SubmissionInput("20260109_new", obj, "reported")
+        new = scoring.SubmissionInput("20260109_new", obj, "verified")
         after = {e["folder"]: e for e in scoring.score_entries(board, [*subs, new], n_boot=500)}
         for folder, e in before.items():
             a = after[folder]
@@ -276,7 +376,7 @@ def test_scoring_rejects_incomplete_submissions(tmp_path):
     tid0, tid1 = (t[0] for t in F.TASKS)
 
     def sub(per_task):
-        return scoring.SubmissionInput("20260101_a", F.submission("a", "A", per_task), "reported")
+        return scoring.SubmissionInput("20260101_a", F.submission("a", "A", per_task), "verified")
 
     with pytest.raises(ValueError, match="no results for board task"):
         scoring.score_submission(board, sub({tid0: seeds[tid0]}))

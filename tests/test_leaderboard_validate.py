@@ -141,7 +141,8 @@ def test_real_board_loads_and_matches_installed_tasks():
     (lambda s: s.replace("eval_seed = 0", "eval_seed = true"), "integer"),
     (lambda s: s.replace("verify_tolerance = 1e-3", "verify_tolerance = nan"), "finite"),
     (lambda s: s.replace('metric = "team_return"', 'metric = "catch_rate"'), "unsupported metric"),
-    (lambda s: s.replace('version = 1', 'version = 1\nbaseline_submissions = ["ippo"]'), "folder name"),
+    (lambda s: s.replace('version = 1', 'version = 1\nbaseline_submissions = ["20261214_ippo"]'),
+     "pinned by content"),
     (lambda s: s + s[s.index("[[tasks]]"):s.index("[[tasks]]", s.index("[[tasks]]") + 1)], "more than once"),
     (lambda s: s.replace("[protocol]", "[protocol"), "not valid TOML"),
 ])
@@ -520,3 +521,77 @@ def test_no_problem_is_lost_when_schema_fails_badly(tmp_path, board):
     assert_problem(probs, "$", "expected a JSON object")
     assert len(problems_at(probs, "params/catmouse-grid-v0/seed_0.safetensors", "not referenced")) == 1
     assert copy.deepcopy(probs) == probs
+
+
+# --- the maintainers' pins, self-written verification, nesting, duplicates (issue 14) ---------------
+
+def _pinned_board(tmp_path: Path, folder: Path, tier: str = "baseline") -> board_mod.Board:
+    sha = hashlib.sha256((folder / "submission.json").read_bytes()).hexdigest()
+    ver = folder / "verification.json"
+    pin = board_mod.Pin(folder.name, tier, sha, hashlib.sha256(ver.read_bytes()).hexdigest()
+                        if ver.is_file() else None)
+    return write_board(tmp_path, extra=board_mod.pin_toml(pin))
+
+
+def test_self_written_verification_is_rejected(tmp_path, board):
+    folder, _ = make_submission(tmp_path)
+    raw = (folder / "submission.json").read_bytes()
+    (folder / "verification.json").write_text(json.dumps(
+        {"format": "swarm-bench-verification-v1", "status": "verified",
+         "submission_sha256": hashlib.sha256(raw).hexdigest(), "tasks": {}, "flags": []}))
+    probs = validate_submission(folder, board)
+    assert_problem(probs, "verification.json", "not accepted from a submitter")
+    assert "maintainers" in problems_at(probs, "verification.json")[0].fix
+
+
+def test_changed_pinned_baseline_is_no_longer_a_baseline(tmp_path):
+    folder, sub = make_submission(tmp_path)
+    b = _pinned_board(tmp_path, folder)
+    assert b.baseline_submissions == (folder.name,)
+    assert validate_submission(folder, b) == []
+    for e in sub["results"]["catmouse-grid-v0"]["seeds"].values():
+        e["returns"] = [r + 1000 for r in e["returns"]]
+    write(folder, sub)
+    assert_problem(validate_submission(folder, b), "submission.json", "no longer a baseline")
+
+
+def test_pin_tables_are_checked(tmp_path):
+    good = '[[pinned]]\nfolder = "20261214_x"\ntier = "baseline"\nsubmission_sha256 = "' + "a" * 64 + '"\n'
+    assert write_board(tmp_path, extra=good).pin("20261214_x").tier == "baseline"
+    for extra, match in ((good.replace('"baseline"', '"gold"'), "is not one of"),
+                         (good.replace("a" * 64, "a" * 63), "sha256"),
+                         (good.replace('"baseline"', '"verified"'), "needs verification_sha256"),
+                         (good + good, "pinned more than once"),
+                         (good.replace("20261214_x", "x"), "submission folder name")):
+        with pytest.raises(ValueError, match=match):
+            write_board(tmp_path, extra=extra)
+
+
+@pytest.mark.parametrize("depth", [600, 5000])
+def test_deep_nesting_is_one_folders_problem(tmp_path, depth):
+    write_board(tmp_path)
+    deep, sub = make_submission(tmp_path, name="20261214_my-method")
+    sub["hyperparameters"]["nested"] = "DEEP"
+    write(deep, sub)
+    text = (deep / "submission.json").read_text()
+    (deep / "submission.json").write_text(text.replace('"DEEP"', "[" * depth + "]" * depth))
+    fine, _ = make_submission(tmp_path, name="20261215_my-method")
+    b = load_board(tmp_path / "test-board.toml")
+    reports = validate.validate_path(tmp_path / "subs", b)
+    assert reports[str(fine)] == []
+    assert_problem(reports[str(deep)], "submission.json", "nested")
+
+
+def test_copies_of_another_entry_are_flagged(tmp_path, board):
+    first, sub = make_submission(tmp_path, name="20261214_my-method")
+    copy_dir = tmp_path / "subs" / "20261215_copy"
+    copy_dir.mkdir()
+    copied = copy.deepcopy(sub)
+    copied["method"]["slug"] = "copy"
+    for res in copied["results"].values():  # same returns, no params (so params cannot differ)
+        for e in res["seeds"].values():
+            del e["params"]
+    write(copy_dir, copied)
+    reports = validate.validate_path(tmp_path / "subs", board)
+    assert reports[str(first)] == []
+    assert_problem(reports[str(copy_dir)], "submission.json", "same returns as 20261214_my-method")

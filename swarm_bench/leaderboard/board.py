@@ -9,6 +9,13 @@ board file itself for the meaning of each field.
 :func:`load_board` rejects anything unexpected (unknown or missing keys, wrong types,
 bad names, ``reference == random``, duplicate tasks) with a ``ValueError`` that names
 the key and the fix, so a typo in a board file never silently changes a ranking.
+
+The board is also where the maintainers' trust lives: ``[[pinned]]`` tables name the
+submission folders the maintainers checked (``tier = "baseline"`` or ``"verified"``)
+together with the sha256 of their ``submission.json`` (which itself pins every
+parameter file by sha256) and of the ``verification.json`` that ``verify`` wrote. A
+folder whose files no longer hash to its pin loses its tier (see ``docs/leaderboard.md``,
+"What the board guarantees").
 """
 
 from __future__ import annotations
@@ -31,6 +38,24 @@ CONFIG_HASH_RE = re.compile(r"^[0-9a-f]{12,64}$")
 SUBMISSION_DIR_RE = re.compile(r"^(?P<date>[0-9]{8})_(?P<slug>[a-z0-9]+(-[a-z0-9]+)*)$")
 #: The only metric boards rank by (what eval.json's ``team_return`` holds).
 METRICS = ("team_return",)
+#: Tiers a board pin can grant (everything unpinned is "reported").
+PIN_TIERS = ("baseline", "verified")
+#: Lowercase hex SHA-256 digests.
+SHA256_RE = re.compile(r"^[0-9a-f]{64}$")
+
+
+@dataclasses.dataclass(frozen=True)
+class Pin:
+    """A maintainer-checked entry: folder, tier and the sha256 of its files.
+
+    ``verification_sha256`` is None for a pin without a verification record (allowed
+    for baselines only: their code is the package's own).
+    """
+
+    folder: str
+    tier: str
+    submission_sha256: str
+    verification_sha256: str | None = None
 
 
 @dataclasses.dataclass(frozen=True)
@@ -72,10 +97,22 @@ class Board:
     metric_doc: str
     min_seeds: int
     swarm_bench_versions: tuple[str, ...]
-    baseline_submissions: tuple[str, ...]
     protocol: Protocol
     tasks: tuple[BoardTask, ...]
+    pins: tuple[Pin, ...] = ()
     source: str = ""
+
+    @property
+    def baseline_submissions(self) -> tuple[str, ...]:
+        """Folders pinned with tier ``baseline``, in board order."""
+        return tuple(p.folder for p in self.pins if p.tier == "baseline")
+
+    def pin(self, folder: str) -> Pin | None:
+        """The :class:`Pin` of submission folder ``folder``, None when the board pins nothing there."""
+        for p in self.pins:
+            if p.folder == folder:
+                return p
+        return None
 
     @property
     def task_ids(self) -> tuple[str, ...]:
@@ -107,17 +144,30 @@ def repo_root() -> Path | None:
 
 
 def boards_dir() -> Path:
-    """Folder of the board TOML files (``<repo>/leaderboard/boards``); ``ValueError`` if none."""
-    root = repo_root()
-    if root is None:
-        raise ValueError("cannot find leaderboard/boards: run inside a swarm-bench checkout, or give the "
-                         "path of a board .toml file instead of its name")
-    return root / "leaderboard" / "boards"
+    """Folder of the board TOML files; ``ValueError`` if none.
+
+    A source checkout (editable install) reads ``<repo>/leaderboard/boards``; an installed
+    wheel reads the copy it ships as package data (``swarm_bench/boards``), so
+    ``swarm-bench leaderboard validate`` works from any directory.
+    """
+    checkout = Path(__file__).resolve().parents[2] / "leaderboard" / "boards"
+    if checkout.is_dir():
+        return checkout
+    shipped = Path(__file__).resolve().parents[1] / "boards"
+    if shipped.is_dir():
+        return shipped
+    raise ValueError("this swarm-bench installation ships no leaderboard boards: reinstall it "
+                     "(pip install --force-reinstall swarm-bench), or give the path of a board .toml file")
 
 
 def submissions_dir() -> Path:
-    """Default folder of submissions (``<repo>/leaderboard/submissions``; may not exist yet)."""
-    return boards_dir().parent / "submissions"
+    """Default folder of submissions: ``leaderboard/submissions`` of the checkout in use.
+
+    That is the package's own checkout, else the current directory or its nearest parent
+    holding ``leaderboard/``, else ``./leaderboard/submissions`` (may not exist yet).
+    """
+    root = repo_root()
+    return (root if root is not None else Path.cwd()) / "leaderboard" / "submissions"
 
 
 def board_names() -> list[str]:
@@ -158,7 +208,9 @@ def load_board(path_or_name: str | os.PathLike) -> Board:
 
 _TOP_REQUIRED = ("name", "version", "description", "metric", "min_seeds", "swarm_bench_versions",
                  "protocol", "tasks")
-_TOP_OPTIONAL = ("metric_doc", "baseline_submissions")
+_TOP_OPTIONAL = ("metric_doc", "pinned")
+_PIN_REQUIRED = ("folder", "tier", "submission_sha256")
+_PIN_OPTIONAL = ("verification_sha256",)
 _PROTOCOL_KEYS = ("episodes_per_seed", "eval_seed", "verify_tolerance")
 _TASK_KEYS = ("id", "config_hash", "env_steps", "reference")
 _REFERENCE_KEYS = ("random", "reference", "reference_name")
@@ -200,8 +252,12 @@ def _str(v: Any, where: str, pattern: re.Pattern[str] | None = None, what: str =
 
 def parse_board(raw: dict[str, Any], source: str = "<board>") -> Board:
     """Validate a parsed board TOML object and build a :class:`Board` (``ValueError`` if invalid)."""
-    _keys(raw, source, _TOP_REQUIRED, _TOP_OPTIONAL)
     w = lambda k: f"{source}: {k}"
+    if isinstance(raw, dict) and "baseline_submissions" in raw:  # the key of board files before pins
+        raise ValueError(f"{w('baseline_submissions')}: replaced by [[pinned]] tables (folder, tier, "
+                         "submission_sha256, verification_sha256) so a baseline is pinned by content; "
+                         "see docs/leaderboard.md")
+    _keys(raw, source, _TOP_REQUIRED, _TOP_OPTIONAL)
     name = _str(raw["name"], w("name"), SLUG_RE, "board name")
     metric = _str(raw["metric"], w("metric"))
     if metric not in METRICS:
@@ -210,14 +266,7 @@ def parse_board(raw: dict[str, Any], source: str = "<board>") -> Board:
     if not isinstance(versions, list) or not versions:
         raise ValueError(f"{w('swarm_bench_versions')}: expected a non-empty list of version strings")
     versions = [_str(v, w(f"swarm_bench_versions[{i}]")) for i, v in enumerate(versions)]
-    baselines = raw.get("baseline_submissions", [])
-    if not isinstance(baselines, list):
-        raise ValueError(f"{w('baseline_submissions')}: expected a list of submission folder names")
-    for i, b in enumerate(baselines):
-        _str(b, w(f"baseline_submissions[{i}]"), SUBMISSION_DIR_RE,
-             "submission folder name <yyyymmdd>_<slug>")
-    if len(set(baselines)) != len(baselines):
-        raise ValueError(f"{w('baseline_submissions')}: lists a folder twice")
+    pins = _parse_pins(raw.get("pinned", []), w)
 
     proto = _keys(raw["protocol"], w("protocol"), _PROTOCOL_KEYS)
     tol = _float(proto["verify_tolerance"], w("protocol.verify_tolerance"))
@@ -262,11 +311,50 @@ def parse_board(raw: dict[str, Any], source: str = "<board>") -> Board:
         metric_doc=_str(raw["metric_doc"], w("metric_doc")).strip() if "metric_doc" in raw else "",
         min_seeds=_int(raw["min_seeds"], w("min_seeds"), 1),
         swarm_bench_versions=tuple(versions),
-        baseline_submissions=tuple(baselines),
         protocol=protocol,
         tasks=tuple(tasks),
+        pins=pins,
         source=source,
     )
+
+
+def _parse_pins(raw: Any, w) -> tuple[Pin, ...]:
+    """The ``[[pinned]]`` tables of a board (``ValueError`` naming the table and the fix)."""
+    if not isinstance(raw, list):
+        raise ValueError(f"{w('pinned')}: expected [[pinned]] tables")
+    pins = []
+    for i, t in enumerate(raw):
+        where = f"pinned[{i}]"
+        _keys(t, w(where), _PIN_REQUIRED, _PIN_OPTIONAL)
+        folder = _str(t["folder"], w(f"{where}.folder"), SUBMISSION_DIR_RE,
+                      "submission folder name <yyyymmdd>_<slug>")
+        tier = _str(t["tier"], w(f"{where}.tier"))
+        if tier not in PIN_TIERS:
+            raise ValueError(f"{w(where + '.tier')}: {tier!r} is not one of {list(PIN_TIERS)} (unpinned "
+                             "entries are 'reported' without a pin)")
+        sub = _str(t["submission_sha256"], w(f"{where}.submission_sha256"), SHA256_RE,
+                   "sha256 (64 lowercase hex digits)")
+        ver = t.get("verification_sha256")
+        if ver is not None:
+            ver = _str(ver, w(f"{where}.verification_sha256"), SHA256_RE, "sha256 (64 lowercase hex digits)")
+        elif tier == "verified":
+            raise ValueError(f"{w(where)}: a verified pin needs verification_sha256 (the sha256 of the "
+                             "verification.json that 'swarm-bench leaderboard verify' wrote)")
+        pins.append(Pin(folder, tier, sub, ver))
+    folders = [p.folder for p in pins]
+    dup = sorted({f for f in folders if folders.count(f) > 1})
+    if dup:
+        raise ValueError(f"{w('pinned')}: folder(s) {dup} pinned more than once; keep one pin each")
+    return tuple(pins)
+
+
+def pin_toml(pin: Pin) -> str:
+    """The ``[[pinned]]`` table of ``pin`` as TOML text (what maintainers paste into a board)."""
+    lines = ["[[pinned]]", f'folder = "{pin.folder}"', f'tier = "{pin.tier}"',
+             f'submission_sha256 = "{pin.submission_sha256}"']
+    if pin.verification_sha256 is not None:
+        lines.append(f'verification_sha256 = "{pin.verification_sha256}"')
+    return "\n".join(lines) + "\n"
 
 
 def installed_config_hash(task_id: str) -> str | None:

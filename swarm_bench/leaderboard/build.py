@@ -17,6 +17,7 @@ JSON; no submitted code is imported or run, and JAX is never imported.
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import json
 import os
 from pathlib import Path
@@ -24,8 +25,10 @@ from typing import Any
 
 from swarm_bench.core.io import atomic_write_bytes
 from swarm_bench.leaderboard import board as board_mod
-from swarm_bench.leaderboard import plots, render, scoring
+from swarm_bench.leaderboard import plots, render, scoring, trust
 from swarm_bench.leaderboard.board import SUBMISSION_DIR_RE, Board
+from swarm_bench.leaderboard.jsonlimits import depth_problem
+from swarm_bench.leaderboard.validate import MAX_SUBMISSION_BYTES, MAX_VERIFICATION_BYTES, read_limited
 
 DEFAULT_BOARD = "swarm-300k"
 #: Files a build writes (names inside ``--out``).
@@ -56,12 +59,46 @@ def _reject_constant(name: str) -> Any:
 
 
 def parse_json_bytes(data: bytes, where: str) -> Any:
-    """Strict JSON: UTF-8, no duplicate keys, no NaN/Infinity; ``ValueError`` naming ``where``."""
+    """Strict, depth-bounded JSON (UTF-8, no duplicate keys, no NaN); ``ValueError`` names ``where``."""
     try:
-        return json.loads(data.decode("utf-8"), object_pairs_hook=_reject_duplicates,
-                          parse_constant=_reject_constant)
-    except (UnicodeDecodeError, ValueError) as exc:
+        text = data.decode("utf-8")
+        too_deep = depth_problem(text)
+        if too_deep is not None:
+            raise ValueError(too_deep)
+        return json.loads(text, object_pairs_hook=_reject_duplicates, parse_constant=_reject_constant)
+    except (UnicodeDecodeError, ValueError, RecursionError) as exc:
         raise ValueError(f"{where} is not valid JSON ({exc}); fix the file") from None
+
+
+def _read_bounded(path: Path, limit: int) -> bytes | None:
+    """The bytes of regular file ``path`` (no symlink), None when absent; ``ValueError`` over ``limit``."""
+    if not path.is_file() or path.is_symlink():
+        return None
+    data = read_limited(path, limit)
+    if data is None:
+        raise ValueError(f"{path} cannot be read; fix its permissions")
+    if len(data) > limit:
+        raise ValueError(f"{path} is larger than the limit {limit} bytes; run 'swarm-bench leaderboard "
+                         "validate' on it")
+    return data
+
+
+def _load_one(d: Path, board: Board) -> tuple[scoring.SubmissionInput | None, list[str]]:
+    """``(submission, notes)`` of one folder (None: another board's); ``ValueError`` if unusable."""
+    if not SUBMISSION_DIR_RE.match(d.name):
+        raise ValueError(f"{d}: submission folders must be named <yyyymmdd>_<slug>; rename it")
+    raw = _read_bounded(d / "submission.json", MAX_SUBMISSION_BYTES)
+    if raw is None:
+        raise ValueError(f"{d}: no submission.json; remove the folder or add the file")
+    data = parse_json_bytes(raw, str(d / "submission.json"))
+    if not isinstance(data, dict):
+        raise ValueError(f"{d / 'submission.json'}: expected a JSON object at the top level")
+    if data.get("board") != board.name:
+        return None, [f"{d.name}: skipped (board {data.get('board')!r}, not {board.name!r})"]
+    ver = _read_bounded(d / "verification.json", MAX_VERIFICATION_BYTES)
+    tier, findings = trust.check_pin(d.name, board, raw, ver)
+    notes = [f"{d.name}: {f.where} {f.problem} (tier {tier})" for f in findings]
+    return scoring.SubmissionInput(folder=d.name, data=data, tier=tier), notes
 
 
 def load_submissions(submissions_dir: str | os.PathLike, board: Board) -> tuple[list[scoring.SubmissionInput],
@@ -69,45 +106,41 @@ def load_submissions(submissions_dir: str | os.PathLike, board: Board) -> tuple[
     """Read every submission of ``board`` under ``submissions_dir`` (folders in name order).
 
     Returns ``(submissions, notes)``: ``notes`` lists folders skipped because they belong
-    to another board and verification files that could not be read (such submissions
-    get the ``reported`` tier). ``ValueError`` for a folder that is not named
-    ``<yyyymmdd>_<slug>``, lacks ``submission.json`` or whose JSON is invalid.
+    to another board, and every reason a folder did not get the tier a pin would give
+    (:func:`.trust.check_pin`: such entries are ``reported``). Entries copying another
+    entry's parameters or returns carry a duplicate flag. ``ValueError`` listing every
+    unusable folder (bad name, no or oversized ``submission.json``, invalid or too deeply
+    nested JSON), after all folders were read.
     """
     root = Path(submissions_dir)
     if not root.is_dir():
         raise ValueError(f"submissions folder {root} does not exist; pass --submissions DIR")
-    subs, notes = [], []
+    subs, notes, errors = [], [], []
     for d in sorted(p for p in root.iterdir() if p.is_dir() and not p.name.startswith(".")):
-        if not SUBMISSION_DIR_RE.match(d.name):
-            raise ValueError(f"{d}: submission folders must be named <yyyymmdd>_<slug>; rename it")
-        path = d / "submission.json"
-        if not path.is_file():
-            raise ValueError(f"{d}: no submission.json; remove the folder or add the file")
-        raw = path.read_bytes()
-        data = parse_json_bytes(raw, str(path))
-        if not isinstance(data, dict):
-            raise ValueError(f"{path}: expected a JSON object at the top level")
-        if data.get("board") != board.name:
-            notes.append(f"{d.name}: skipped (board {data.get('board')!r}, not {board.name!r})")
+        try:
+            sub, more = _load_one(d, board)
+        except ValueError as exc:
+            errors.append(str(exc))
             continue
-        verification = None
-        vpath = d / "verification.json"
-        if vpath.is_file():
-            try:
-                verification = parse_json_bytes(vpath.read_bytes(), str(vpath))
-            except ValueError as exc:
-                notes.append(f"{d.name}: verification.json ignored ({exc})")
-        tier = scoring.assign_tier(d.name, board, raw, verification)
-        subs.append(scoring.SubmissionInput(folder=d.name, data=data, tier=tier))
+        notes += more
+        if sub is not None:
+            subs.append(sub)
+    if errors:
+        raise ValueError(f"{len(errors)} submission folder(s) cannot be built (fix them, or check them "
+                         "with 'swarm-bench leaderboard validate'):\n  " + "\n  ".join(errors))
+    flags = trust.duplicate_flags([(s.folder, s.data, s.tier in trust.RANKED_TIERS) for s in subs])
+    subs = [dataclasses.replace(s, flags=tuple(flags.get(s.folder, ()))) for s in subs]
     return subs, notes
 
 
 def build_outputs(board: Board, submissions: list[scoring.SubmissionInput]) -> dict[str, bytes]:
     """Render every output file in memory: ``{file name: bytes}`` (:data:`OUTPUT_FILES`)."""
     entries = scoring.score_entries(board, submissions)
-    profiles = scoring.performance_profiles(entries, scoring.profile_taus(entries))
-    agg_png = plots.plot_aggregate(board.name, entries)
-    prof_png = plots.plot_profiles(board.name, entries, profiles)
+    # The plots show ranked entries only: an unverified claim is never drawn above them.
+    ranked = [e for e in entries if e["rank"] is not None]
+    profiles = scoring.performance_profiles(ranked, scoring.profile_taus(ranked))
+    agg_png = plots.plot_aggregate(board.name, ranked)
+    prof_png = plots.plot_profiles(board.name, ranked, profiles)
     images = {"Aggregate IQM of the normalised score per entry, with 95% stratified bootstrap intervals":
               agg_png,
               "Performance profiles: fraction of seed x task normalised scores above each threshold, "

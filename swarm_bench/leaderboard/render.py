@@ -112,6 +112,16 @@ def _poi(e: Mapping[str, Any]) -> tuple[float | None, list[float] | None]:
     return (None, None) if p is None else (p["p"], p["ci"])
 
 
+def split_entries(entries: Sequence[Mapping[str, Any]]) -> tuple[list[Mapping[str, Any]],
+                                                                  list[Mapping[str, Any]]]:
+    """``(ranked, unverified)``: entries with a rank, and the ``reported`` claims (rank None)."""
+    return [e for e in entries if e["rank"] is not None], [e for e in entries if e["rank"] is None]
+
+
+_UNVERIFIED_NOTE = ("Unverified claims: these entries validate, but no maintainer has re-evaluated their "
+                    "parameters, so they are not ranked and are listed apart, whatever they claim.")
+
+
 def _stats_note(board: Board) -> str:
     return (f"Scores are normalised per task with the board's fixed references: "
             f"(mean team return - random) / (reference - random), 0 = uniform-random policy, "
@@ -139,8 +149,11 @@ def render_json(board: Board, entries: Sequence[Mapping[str, Any]]) -> str:
         },
         "statistics": {"interval": "stratified bootstrap, percentile", "level": 1 - scoring.ALPHA,
                        "n_boot": scoring.N_BOOT, "seed": scoring.BOOTSTRAP_SEED,
-                       "ranking": "sorted by aggregate IQM; overlapping intervals share a rank"},
-        "entries": [{k: v for k, v in e.items() if k != "scores"} for e in entries],
+                       "ranking": "baseline and verified entries only, sorted by aggregate IQM; "
+                                  "overlapping intervals share a rank; unverified claims are listed "
+                                  "apart, unranked"},
+        "entries": [{k: v for k, v in e.items() if k != "scores"} for e in split_entries(entries)[0]],
+        "unverified": [{k: v for k, v in e.items() if k != "scores"} for e in split_entries(entries)[1]],
     }
     return json.dumps(doc, indent=2, allow_nan=False, ensure_ascii=False) + "\n"
 
@@ -151,11 +164,11 @@ def csv_header(board: Board) -> list[str]:
             "aggregate_iqm", "aggregate_ci_low", "aggregate_ci_high"]
     for t in board.task_ids:
         cols += [f"{t}_iqm", f"{t}_ci_low", f"{t}_ci_high"]
-    return cols + ["env_steps_per_seed", "n_seeds", "poi_vs_leader", "poi_ci_low", "poi_ci_high"]
+    return cols + ["env_steps_per_seed", "n_seeds", "poi_vs_leader", "poi_ci_low", "poi_ci_high", "flags"]
 
 
 def render_csv(board: Board, entries: Sequence[Mapping[str, Any]]) -> str:
-    """``leaderboard.csv``: one row per entry, full-precision numbers, formula-safe text."""
+    """``leaderboard.csv``: one row per entry (unverified claims last, empty rank), full precision."""
     buf = io.StringIO()
     w = csv.writer(buf, lineterminator="\n")
     w.writerow(csv_header(board))
@@ -168,7 +181,7 @@ def render_csv(board: Board, entries: Sequence[Mapping[str, Any]]) -> str:
             row += [r["iqm"], r["ci"][0], r["ci"][1]]
         p, ci = _poi(e)
         row += [e["env_steps_per_seed"], e["n_seeds"], p, None if ci is None else ci[0],
-                None if ci is None else ci[1]]
+                None if ci is None else ci[1], "; ".join(e.get("flags", ()))]
         w.writerow([csv_cell(c) for c in row])
     return buf.getvalue()
 
@@ -180,19 +193,16 @@ def render_markdown(board: Board, entries: Sequence[Mapping[str, Any]]) -> str:
              escape_markdown(board.description), "", escape_markdown(_stats_note(board)), ""]
     head = ["Rank", "Method", "Tier", "Aggregate IQM [95% CI]", *[escape_markdown(t) for t in task_ids],
             "Env steps / seed", "Seeds", "P(> leader) [95% CI]"]
-    lines += ["| " + " | ".join(head) + " |", "|" + "|".join(["---"] * len(head)) + "|"]
-    for e in entries:
-        name = escape_markdown(e["method"]["name"])
-        url = safe_https_url(e["code"]["url"])
-        method = f"[{name}]({url})" if url else name
-        p, ci = _poi(e)
-        cells = [str(e["rank"]), method, escape_markdown(e["tier"]),
-                 fmt_ci(e["aggregate"]["iqm"], e["aggregate"]["ci"]),
-                 *[fmt_ci(e["tasks"][t]["iqm"], e["tasks"][t]["ci"]) for t in task_ids],
-                 str(e["env_steps_per_seed"]), str(e["n_seeds"]), "\u2014" if p is None else fmt_ci(p, ci)]
-        lines.append("| " + " | ".join(cells) + " |")
-    if not entries:
-        lines.append("| " + " | ".join(["\u2014"] * len(head)) + " |")
+    ranked, unverified = split_entries(entries)
+    lines += _markdown_table(head, ranked, task_ids)
+    if unverified:
+        lines += ["", "## Unverified claims", "", escape_markdown(_UNVERIFIED_NOTE), ""]
+        lines += _markdown_table(head, unverified, task_ids)
+    flagged = [e for e in entries if e.get("flags")]
+    if flagged:
+        lines += ["", "## Flags", ""]
+        lines += [f"- {escape_markdown(e['folder'])}: {escape_markdown(f)}"
+                  for e in flagged for f in e["flags"]]
     lines += ["", "## Normalisation references", "", "| Task | Random | Reference | Reference policy |",
               "|---|---|---|---|"]
     for t in board.tasks:
@@ -201,6 +211,25 @@ def render_markdown(board: Board, entries: Sequence[Mapping[str, Any]]) -> str:
     lines += ["", "![Aggregate IQM with 95% intervals](aggregate_iqm.png)", "",
               "![Performance profiles](performance_profiles.png)", ""]
     return "\n".join(lines)
+
+
+def _markdown_table(head: list[str], entries: Sequence[Mapping[str, Any]],
+                    task_ids: Sequence[str]) -> list[str]:
+    """Lines of one Markdown table of ``entries`` (a row of dashes when empty)."""
+    lines = ["| " + " | ".join(head) + " |", "|" + "|".join(["---"] * len(head)) + "|"]
+    for e in entries:
+        name = escape_markdown(e["method"]["name"])
+        url = safe_https_url(e["code"]["url"])
+        method = f"[{name}]({url})" if url else name
+        p, ci = _poi(e)
+        cells = ["\u2014" if e["rank"] is None else str(e["rank"]), method, escape_markdown(e["tier"]),
+                 fmt_ci(e["aggregate"]["iqm"], e["aggregate"]["ci"]),
+                 *[fmt_ci(e["tasks"][t]["iqm"], e["tasks"][t]["ci"]) for t in task_ids],
+                 str(e["env_steps_per_seed"]), str(e["n_seeds"]), "\u2014" if p is None else fmt_ci(p, ci)]
+        lines.append("| " + " | ".join(cells) + " |")
+    if not entries:
+        lines.append("| " + " | ".join(["\u2014"] * len(head)) + " |")
+    return lines
 
 
 # ----------------------------------------------------------------- HTML
@@ -239,8 +268,11 @@ def _row(board: Board, e: Mapping[str, Any]) -> str:
         link += f' <span class="commit">{escape_html(commit)}</span>'
     method = (f'<td data-sort="{name}" title="{escape_html(e["method"]["description"])}">{link}</td>')
     tier = e["tier"]
+    rank = "\u2014" if e["rank"] is None else str(e["rank"])
+    flags = "".join(f'<br><span class="flag">{escape_html(f)}</span>' for f in e.get("flags", ()))
+    method = method[:-len("</td>")] + flags + "</td>"
     cells = [
-        _td(str(e["rank"]), e["rank"], "num"),
+        _td(rank, e["rank"], "num"),
         method,
         _td(f'<span class="tier tier-{escape_html(tier)}">{escape_html(tier)}</span>', tier, raw=True),
         _ci_cell(e["aggregate"]["iqm"], e["aggregate"]["ci"]),
@@ -265,7 +297,14 @@ def render_html(board: Board, entries: Sequence[Mapping[str, Any]], images: Mapp
              ("P(> leader) [95% CI]", "number")]
     thead = "".join(f'<th scope="col" data-type="{k}"><button type="button">{escape_html(h)}</button></th>'
                     for h, k in heads)
-    rows = "\n".join(_row(board, e) for e in entries)
+    ranked, unverified = split_entries(entries)
+    rows = "\n".join(_row(board, e) for e in ranked)
+    apart = ""
+    if unverified:
+        rows_u = "\n".join(_row(board, e) for e in unverified)
+        apart = (f'\n<h2>Unverified claims</h2>\n<p>{escape_html(_UNVERIFIED_NOTE)}</p>\n'
+                 f'<table id="unverified">\n<thead><tr>{thead}</tr></thead>\n<tbody>\n{rows_u}\n'
+                 '</tbody>\n</table>')
     refs = "\n".join(
         f"<tr><td>{escape_html(t.id)}</td><td class=\"num\">{escape_html(f'{t.reference.random:g}')}</td>"
         f"<td class=\"num\">{escape_html(f'{t.reference.reference:g}')}</td>"
@@ -285,7 +324,7 @@ def render_html(board: Board, entries: Sequence[Mapping[str, Any]], images: Mapp
 <tbody>
 {rows}
 </tbody>
-</table>
+</table>{apart}
 <p>{escape_html(_stats_note(board))} Click a column header to sort.</p>
 <h2>Plots</h2>
 {figures}

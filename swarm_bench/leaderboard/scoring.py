@@ -13,7 +13,10 @@ For every entry (one submission on one board):
    every task), as rliable recommends (:mod:`swarm_bench.stats`).
 3. **Probability of improvement** ``P(entry > leader)``, averaged over tasks, with a
    stratified (independent) bootstrap interval.
-4. **Ranks.** Entries are sorted by aggregate IQM (ties: folder name). The first entry
+4. **Ranks.** Only entries of a ranked tier (``baseline``, ``verified``: pinned by the
+   maintainers, :mod:`.trust`) are ranked; ``reported`` claims follow them, unranked
+   (``rank`` None), whatever their scores. Ranked entries are sorted by aggregate IQM
+   (ties: folder name). The first entry
    anchors rank 1 and every following entry whose aggregate interval overlaps the
    anchor's interval shares that rank; the first entry that does not overlap becomes the
    next anchor, with rank = its 1-based position (competition ranking "1, 1, 3"), and so
@@ -21,12 +24,12 @@ For every entry (one submission on one board):
 
 Every bootstrap uses the fixed seed :data:`BOOTSTRAP_SEED`, so a rebuild gives the same
 numbers bit for bit. Tiers: :func:`assign_tier`.
+Every entry carries ``flags`` (e.g. duplicates, :func:`.trust.duplicate_flags`).
 """
 
 from __future__ import annotations
 
 import dataclasses
-import hashlib
 import math
 from collections.abc import Mapping, Sequence
 from typing import Any
@@ -34,7 +37,9 @@ from typing import Any
 import numpy as np
 
 from swarm_bench import stats
+from swarm_bench.leaderboard import trust
 from swarm_bench.leaderboard.board import Board
+from swarm_bench.leaderboard.trust import RANKED_TIERS, TIERS, VERIFICATION_FORMAT, sha256_hex  # noqa: F401
 
 #: Seed of every leaderboard bootstrap (fixed so builds are reproducible).
 BOOTSTRAP_SEED = 20261214
@@ -42,46 +47,28 @@ BOOTSTRAP_SEED = 20261214
 N_BOOT = 10_000
 #: 1 - confidence level of every interval.
 ALPHA = 0.05
-#: Tiers, best-checked first.
-TIERS = ("baseline", "verified", "reported")
-#: ``format`` of verification.json files the build trusts.
-VERIFICATION_FORMAT = "swarm-bench-verification-v1"
 
 
 @dataclasses.dataclass(frozen=True)
 class SubmissionInput:
-    """One submission to score: its parsed ``submission.json``, folder name and tier."""
+    """One submission to score: its parsed ``submission.json``, folder name, tier and flags."""
 
     folder: str
     data: Mapping[str, Any]
     tier: str
-
-
-def sha256_hex(data: bytes) -> str:
-    """Lowercase hex SHA-256 of ``data`` (the bytes of submission.json)."""
-    return hashlib.sha256(data).hexdigest()
+    flags: tuple[str, ...] = ()
 
 
 def assign_tier(folder: str, board: Board, submission_bytes: bytes,
-                verification: Mapping[str, Any] | None) -> str:
+                verification_bytes: bytes | None) -> str:
     """Tier of a submission: ``"baseline"``, ``"verified"`` or ``"reported"``.
 
-    - ``folder`` listed in ``board.baseline_submissions`` -> ``"baseline"``;
-    - else a ``verification`` object (parsed verification.json, None when absent) with
-      format :data:`VERIFICATION_FORMAT`, ``status == "verified"`` and ``submission_sha256``
-      equal to the SHA-256 of ``submission_bytes`` -> ``"verified"`` (a verification of an
-      older version of the file does not count);
-    - else ``"reported"``.
+    Only the board's ``[[pinned]]`` tables grant a tier, and only while the folder's
+    ``submission.json`` (and pinned ``verification.json``) bytes hash to the pin; a
+    verification record the board does not pin counts for nothing
+    (:func:`.trust.check_pin`, which also says why).
     """
-    if folder in board.baseline_submissions:
-        return "baseline"
-    if isinstance(verification, Mapping) and (
-        verification.get("format") == VERIFICATION_FORMAT
-        and verification.get("status") == "verified"
-        and verification.get("submission_sha256") == sha256_hex(submission_bytes)
-    ):
-        return "verified"
-    return "reported"
+    return trust.check_pin(folder, board, submission_bytes, verification_bytes)[0]
 
 
 def _seed_keys(seeds: Any, where: str) -> list[str]:
@@ -191,6 +178,7 @@ def score_submission(board: Board, sub: SubmissionInput, n_boot: int = N_BOOT,
         "wall_clock_s": wall,
         "tasks": tasks,
         "aggregate": {"iqm": agg["iqm"], "ci": agg["ci"]},
+        "flags": list(sub.flags),
         "scores": scores.tolist(),
     }
 
@@ -221,22 +209,36 @@ def score_entries(board: Board, submissions: Sequence[SubmissionInput], n_boot: 
                   seed: int = BOOTSTRAP_SEED) -> list[dict[str, Any]]:
     """Score, rank and compare every submission; returns the entries in table order.
 
-    Each entry is :func:`score_submission`'s dict plus ``rank`` (:func:`assign_ranks`) and
-    ``poi_vs_leader``: ``{"p", "ci"}`` for P(entry > leader) averaged over tasks with its
-    stratified-bootstrap interval, None for the leader itself. Sorted by aggregate IQM
-    (highest first), ties by folder name. Folder names must be unique.
+    Each entry is :func:`score_submission`'s dict plus ``rank`` and ``poi_vs_leader``:
+    ``{"p", "ci"}`` for P(entry > leader) averaged over tasks with its stratified-bootstrap
+    interval, None for the leader itself. Ranked-tier entries come first, sorted by
+    aggregate IQM (highest first, ties by folder name) and ranked by :func:`assign_ranks`;
+    ``reported`` entries follow in the same order with ``rank`` None (never above a
+    ranked one). The leader is the first ranked entry. Folder names must be unique.
+    ``ValueError`` lists every submission that cannot be scored.
     """
     folders = [s.folder for s in submissions]
     dup = sorted({f for f in folders if folders.count(f) > 1})
     if dup:
         raise ValueError(f"submission folder(s) {dup} given more than once")
-    entries = [score_submission(board, s, n_boot=n_boot, seed=seed) for s in submissions]
-    entries.sort(key=lambda e: (-e["aggregate"]["iqm"], e["folder"]))
-    for e, r in zip(entries, assign_ranks([e["aggregate"]["ci"] for e in entries]), strict=True):
+    entries, errors = [], []
+    for s in submissions:
+        try:
+            entries.append(score_submission(board, s, n_boot=n_boot, seed=seed))
+        except ValueError as exc:
+            errors.append(str(exc))
+    if errors:
+        raise ValueError(f"{len(errors)} submission(s) cannot be scored:\n  " + "\n  ".join(errors))
+    entries.sort(key=lambda e: (e["tier"] not in RANKED_TIERS, -e["aggregate"]["iqm"], e["folder"]))
+    ranked = [e for e in entries if e["tier"] in RANKED_TIERS]
+    for e, r in zip(ranked, assign_ranks([e["aggregate"]["ci"] for e in ranked]), strict=True):
         e["rank"] = r
-    if entries:
-        leader = np.asarray(entries[0]["scores"])
-        entries[0]["poi_vs_leader"] = None
+    for e in entries[len(ranked):]:
+        e["rank"] = None
+        e["poi_vs_leader"] = None
+    if ranked:
+        leader = np.asarray(ranked[0]["scores"])
+        ranked[0]["poi_vs_leader"] = None
         for e in entries[1:]:
             poi = stats.average_probability_of_improvement_ci(
                 np.asarray(e["scores"]), leader, n_boot=n_boot, seed=seed + 1, alpha=ALPHA)

@@ -41,12 +41,14 @@ from pathlib import Path
 from typing import Any
 
 from swarm_bench.leaderboard import schema as schema_mod
+from swarm_bench.leaderboard import trust
 from swarm_bench.leaderboard.board import (
     SUBMISSION_DIR_RE,
     Board,
     installed_config_hash,
     load_board,
 )
+from swarm_bench.leaderboard.jsonlimits import depth_problem
 
 MIB = 1 << 20
 #: Size limits (bytes). Module attributes so tests can lower them.
@@ -120,7 +122,7 @@ def _pairs_hook(pairs: list[tuple[str, Any]]) -> _Obj:
     return obj
 
 
-def _read_limited(path: Path, limit: int) -> bytes | None:
+def read_limited(path: Path, limit: int) -> bytes | None:
     """At most ``limit + 1`` bytes of ``path``, never following a symlink (None on error)."""
     try:
         fd = os.open(path, os.O_RDONLY | getattr(os, "O_NOFOLLOW", 0))
@@ -137,6 +139,10 @@ def parse_json_strict(data: bytes, name: str, probs: Problems) -> tuple[bool, An
         text = data.decode("utf-8")
     except UnicodeDecodeError as exc:
         probs.add(name, f"not UTF-8 text ({exc})", f"save {name} as UTF-8 JSON")
+        return False, None
+    too_deep = depth_problem(text)
+    if too_deep is not None:  # checked on the text: parsing it could exhaust the stack
+        probs.add(name, too_deep, f"flatten {name}: no legitimate entry nests more than a few levels")
         return False, None
     try:
         obj = json.loads(text, object_pairs_hook=_pairs_hook, parse_constant=_NonFinite)
@@ -365,7 +371,7 @@ def _read_json_file(root: Path, name: str, scan: _Scan, limit: int, probs: Probl
                   "shrink it (fewer evaluation episodes are not allowed: drop free-text or hyperparameter "
                   "bulk)")
         return None
-    data = _read_limited(root / name, limit)
+    data = read_limited(root / name, limit)
     if data is None or len(data) > limit:
         probs.add(name, "cannot be read (or grew past the size limit while reading)", "rewrite it")
         return None
@@ -433,7 +439,7 @@ def _check_params_file(root: Path, rel: str, claimed_sha: Any, task: str, seed: 
         probs.add(rel, f"is {size} bytes, more than the limit {MAX_PARAMS_BYTES}",
                   "submit a smaller network or leave the parameters out")
         return
-    data = _read_limited(root / rel, MAX_PARAMS_BYTES)
+    data = read_limited(root / rel, MAX_PARAMS_BYTES)
     if data is None or len(data) > MAX_PARAMS_BYTES:
         probs.add(rel, "cannot be read", "rewrite it")
         return
@@ -577,6 +583,20 @@ def _check_verification(obj: Any, probs: Problems) -> None:
                   "delete it and run 'swarm-bench leaderboard verify' to rewrite it")
 
 
+def _check_trust(root: Path, board: Board, scan: _Scan, probs: Problems) -> None:
+    """Pin problems (:func:`.trust.check_pin`): a changed pinned entry, a self-written verification."""
+    if board.pin(root.name) is None and "verification.json" not in scan.files:
+        return
+    sub = read_limited(root / "submission.json", MAX_SUBMISSION_BYTES) if "submission.json" in scan.files \
+        else None
+    ver = read_limited(root / "verification.json", MAX_VERIFICATION_BYTES) \
+        if "verification.json" in scan.files else None
+    if sub is None:
+        return  # reported by the submission.json checks
+    for f in trust.check_pin(root.name, board, sub, ver)[1]:
+        probs.add(f.where, f.problem, f.fix)
+
+
 def validate_submission(path: str | os.PathLike, board: Board | None = None) -> list[Problem]:
     """Every problem of the submission folder ``path`` (empty list: valid).
 
@@ -621,6 +641,7 @@ def validate_submission(path: str | os.PathLike, board: Board | None = None) -> 
             board = None
         if board is not None:
             _check_against_board(sub, board, root, slug, scan, probs, referenced)
+            _check_trust(root, board, scan, probs)
     for rel in sorted(scan.params - referenced):
         probs.add(rel, "is not referenced by submission.json (or its entry is invalid)",
                   "reference it in results[task].seeds[k].params, or delete it")
@@ -645,9 +666,48 @@ def validate_path(path: str | os.PathLike, board: Board | None = None) -> dict[s
     if not p.exists() and not p.is_symlink():
         raise ValueError(f"{path}: no such file or directory")
     if not p.is_dir() or is_submission_dir(p):
-        return {str(p): validate_submission(p, board)}
-    return {str(c): validate_submission(c, board)
-            for c in sorted(p.iterdir()) if not c.name.startswith(".") and (c.is_dir() or c.is_symlink())}
+        return {str(p): _validate_one(p, board)}
+    folders = [c for c in sorted(p.iterdir())
+               if not c.name.startswith(".") and (c.is_dir() or c.is_symlink())]
+    reports = {str(c): _validate_one(c, board) for c in folders}
+    _add_duplicates(folders, board, reports)
+    return reports
+
+
+def _validate_one(folder: Path, board: Board | None) -> list[Problem]:
+    """:func:`validate_submission`, with any unexpected failure reported as this folder's problem.
+
+    One hostile folder must never stop the gate from reporting on the others.
+    """
+    try:
+        return validate_submission(folder, board)
+    except (RecursionError, MemoryError, OSError, ValueError, TypeError) as exc:
+        return [Problem(".", f"could not be checked ({type(exc).__name__}: {exc})".splitlines()[0],
+                        "fix or remove what the message names; a valid submission never triggers this")]
+
+
+def _add_duplicates(folders: list[Path], board: Board | None, reports: dict[str, list[Problem]]) -> None:
+    """Add a problem to every folder that copies another folder's parameters or returns."""
+    entries = []
+    for c in folders:
+        raw = read_limited(c / "submission.json", MAX_SUBMISSION_BYTES)
+        if raw is None or len(raw) > MAX_SUBMISSION_BYTES or reports[str(c)]:
+            continue  # invalid folders are reported already
+        data = json.loads(raw)
+        b = board or _board_or_none(data.get("board"))
+        entries.append((c.name, data, b is not None and b.pin(c.name) is not None))
+    by_name = {c.name: str(c) for c in folders}
+    for folder, flags in trust.duplicate_flags(entries).items():
+        for f in flags:
+            reports[by_name[folder]].append(Problem("submission.json", f, "submit your own method's "
+                                                    "parameters and evaluation returns, not a copy"))
+
+
+def _board_or_none(name: Any) -> Board | None:
+    try:
+        return load_board(name) if isinstance(name, str) else None
+    except ValueError:
+        return None
 
 
 def report_json(reports: dict[str, list[Problem]]) -> dict[str, Any]:

@@ -28,7 +28,11 @@ registered ``architecture``:
    retrained mean lies inside the claimed interval (and the per-seed difference, which
    is zero up to reassociation on the device class the submission was made on).
 
-Writes ``verification.json`` (atomically) into the submission folder; ``status`` is
+Writes ``verification.json`` (atomically) into the submission folder. The record grants
+no tier by itself (anyone can write such a file): a maintainer who ran it with the
+secret pins the folder in the board file (``[[pinned]]``, tier ``verified``, the sha256
+of both files), and only that pin makes ``build`` publish the entry as verified; the
+command prints the table to paste. ``status`` is
 ``"verified"`` when every task passed 2 and 3 (and 4 when asked), ``"failed"``
 otherwise, ``"public-only"`` with ``--public-only`` (no secret; not counted as verified by
 the board), ``"not-verifiable"`` when the submission ships no parameters or no
@@ -260,4 +264,17 @@ def run(args: argparse.Namespace) -> int:
     for f in rec["flags"]:
         print(f"FLAG {f}")
     print(f"status: {rec['status']} -> {Path(args.path) / 'verification.json'}")
+    if rec["status"] == "verified":
+        print("the record grants nothing by itself; to publish the entry as verified, add this table to "
+              f"the board file ({rec['board']}.toml) and commit both:\n{verified_pin_toml(args.path)}",
+              end="")
     return 0 if rec["status"] in ("verified", "public-only") else 1
+
+
+def verified_pin_toml(path: str | os.PathLike) -> str:
+    """The board ``[[pinned]]`` table (tier ``verified``) of a verified submission folder's current files."""
+    from swarm_bench.leaderboard.board import Pin, pin_toml
+
+    root = Path(path)
+    digest = lambda name: hashlib.sha256((root / name).read_bytes()).hexdigest()
+    return pin_toml(Pin(root.name, "verified", digest("submission.json"), digest("verification.json")))
