@@ -1,16 +1,12 @@
-"""The fast CPU paths draw exactly what ``jax.random`` draws, and the grid tasks' random
-streams stay pinned (a change there would need a new task version)."""
-
-import hashlib
+"""The fast CPU paths draw exactly what ``jax.random`` draws (the tasks' pinned random
+streams are in tests/test_rollout_digests.py)."""
 
 import jax
 import jax.numpy as jnp
 import numpy as np
 import pytest
 
-import swarm_bench
 from swarm_bench.core import rng
-from swarm_bench.core.wrappers import AutoReset, Batched
 from swarm_bench.envs.grid.common import _small_cumsum, stable_argsort
 
 
@@ -71,36 +67,3 @@ def test_stable_argsort_matches_a_stable_sort_with_ties(n):
 def test_small_cumsum_matches_cumsum(n):
     x = jax.random.randint(jax.random.key(n), (5, 4, n), 0, 3)
     np.testing.assert_array_equal(_small_cumsum(x), jnp.cumsum(x, axis=-1))
-
-
-def _rollout_digest(task, steps=60, num_envs=8, **overrides):
-    """SHA-256 of every output of a short auto-reset rollout under uniform random actions."""
-    env = Batched(AutoReset(swarm_bench.make(task, **overrides)), num_envs)
-    state, _ = jax.jit(env.reset)(jax.random.key(3))
-    step = jax.jit(env.step)
-    key = jax.random.key(9)
-    digest = hashlib.sha256()
-    for _ in range(steps):
-        key, k_act = jax.random.split(key)
-        actions = jax.random.randint(k_act, (num_envs, *env.action_shape), 0, env.action_space.n)
-        state, ts = step(state, actions)
-        for leaf in jax.tree.leaves((ts.obs, ts.reward, ts.terminated, ts.truncated, ts.info)):
-            digest.update(np.asarray(leaf).tobytes())
-    return digest.hexdigest()[:16]
-
-
-# The random streams of the grid tasks (jax 0.10.x, CPU; taken before the speed work of
-# 2026-12-14 and unchanged by it). Speed work must keep them: the
-# leaderboard's entries are verified by re-running these tasks from public keys. When a
-# change alters one on purpose, it is a new task version, not a new digest here.
-PINNED = {
-    ("catmouse-grid-v0", ()): "c55cddb3d7a08a06",
-    ("lumberjacks-grid-v0", ()): "f1894f59c48051c4",
-    ("catmouse-grid-v0", (("grid_size", 8), ("n_cats", 3), ("n_mice", 10), ("mouse_radius", 2))):
-        "d0be81b9bc17e637",
-}
-
-
-@pytest.mark.parametrize("task,overrides", list(PINNED), ids=["catmouse", "lumberjacks", "catmouse-8x8"])
-def test_grid_random_streams_are_pinned(task, overrides):
-    assert _rollout_digest(task, **dict(overrides)) == PINNED[(task, overrides)]

@@ -11,6 +11,7 @@ the checkout (a finder hook in the current venv) stays inactive, and the test as
 from __future__ import annotations
 
 import importlib.metadata as md
+import json
 import os
 import site
 import subprocess
@@ -112,6 +113,12 @@ def test_wheel_installs_and_runs(tmp_path):
     assert out.returncode == 0, out.stderr
     for tid in ids:
         assert tid in out.stdout
+    # The boards ship as package data: a committed submission validates from anywhere.
+    sub = ROOT / "leaderboard" / "submissions" / "20261214_ippo"
+    val = subprocess.run([str(venv / "bin" / "swarm-bench"), "leaderboard", "validate", "--json", str(sub)],
+                         cwd=run_dir, env=env, capture_output=True, text=True, timeout=300)
+    assert val.returncode == 0, val.stdout + val.stderr
+    assert json.loads(val.stdout), val.stdout
     res = subprocess.run([str(py), "-c", SCRIPT, str(purelib), ",".join(ids)], cwd=run_dir, env=env,
                          capture_output=True, text=True, timeout=240)
     assert res.returncode == 0, res.stdout + res.stderr

@@ -128,7 +128,7 @@ def bench_stages(n_cats: int, n_mice: int, batch: int, steps: int, reps: int) ->
     # The full env step (what users call), for comparison with "+graph".
     # Physics-only A/B of model options (same scan as "physics").
     import mujoco
-    from mujoco import mjx
+    from swarm_bench._mjx import mjx
 
     for label, edit in (("physics, constraint stage on", lambda m: setattr(
             m.opt, "disableflags", m.opt.disableflags & ~int(mujoco.mjtDisableBit.mjDSBL_CONSTRAINT))),

@@ -18,7 +18,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 from flax import struct
-from mujoco import mjx
+from swarm_bench._mjx import mjx
 
 from swarm_bench.core.config import param
 from swarm_bench.core.locality import locality_info, observation_mask, pairwise_distance
