@@ -192,7 +192,8 @@ def filter_step(pred: CategoricalBelief, *, components: jax.Array, prev_componen
 
     Args:
         pred: predicted beliefs (:func:`predict`).
-        components / prev_components: ``[n]`` labels now / at the previous step.
+        components: ``[n]`` labels now.
+        prev_components: ``[n]`` labels at the previous step.
         agent_pos: ``[n, 2]`` observer cells; entity_pos: ``[E, 2]`` true entity cells.
         seen: ``[n, E]`` bool agent ``j`` observes entity ``e`` (active) now.
         witnessed_caught: ``[n, E]`` bool agent ``j`` sees target ``e`` get caught/cut.

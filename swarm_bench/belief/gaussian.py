@@ -280,13 +280,16 @@ def filter_step(pred: GaussianBelief, *, components: jax.Array, prev_components:
 
     Args:
         pred: predicted beliefs of all agents (:func:`predict`).
-        components / prev_components: ``[n]`` component labels now / at the last step.
+        components: ``[n]`` component labels now.
+        prev_components: ``[n]`` component labels at the last step.
         agent_pos: ``[n, 2]`` observer positions (disc centres).
         entity_pos: ``[E, 2]`` true entity positions (used only where seen).
         seen: ``[n, E]`` bool, agent ``j`` observes entity ``e`` (active) this step.
         witnessed_caught: ``[n, E]`` bool, agent ``j`` sees entity ``e`` get caught.
         is_target: ``[E]`` bool, entity can be caught (mice) rather than an agent.
-        obs_radius, world_size: metres. obs_var: sighting variance (square metres).
+        obs_radius: metres.
+        world_size: metres.
+        obs_var: sighting variance (square metres).
     """
     pooled = pool(pred, components, prev_components)
     member = same_component(components).astype(jnp.float32)            # [i, j]

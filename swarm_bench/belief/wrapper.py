@@ -74,8 +74,9 @@ class BeliefEnv(Env):
             (default ``0.01 * world_size``).
         caught_hazard: per-step prior probability that a target unseen by the agent was
             caught (default 0: catches are learnt from sightings and absence only).
-        agent_moves / target_moves: grid tasks: moves of the random-walk kernel (1, 5 or
-            9). Defaults: ``env.action_space.n`` for agents; for targets
+        agent_moves: grid tasks: moves of the agents' random-walk kernel (1, 5 or 9).
+            Default ``env.action_space.n``.
+        target_moves: grid tasks: moves of the targets' random-walk kernel. Default
             ``env.belief_target_moves`` if the task declares it, else 9.
         track_values: grid tasks: add the expected target-value map (tree strengths).
             Default: ``env.belief_track_values`` if declared, else False.
