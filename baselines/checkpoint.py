@@ -1,10 +1,15 @@
 """Checkpoints as data: the (seed-vmapped) TrainState as msgpack, written atomically.
 
-File layout (msgpack map, via :mod:`flax.serialization`)::
+File layout (msgpack maps, via :mod:`flax.serialization`)::
 
-    {"format": "swarm-bench-checkpoint-v1",
-     "meta": {"update": int, "config_hash": str, ...},
-     "leaves": {"0": array, "1": array, ...}}     # jax.tree.leaves order of the state
+    {"format": "swarm-bench-checkpoint-v2",
+     "sha256": hex digest of "body",
+     "body": bytes of {"meta": {"update": int, "task_config_hash": str, ...},
+                       "leaves": {"0": array, "1": array, ...}}}   # jax.tree.leaves order
+
+The digest covers every byte of the arrays and the metadata, so a flipped bit anywhere
+(disk, copy, a truncated download) fails the load with a one-line ``ValueError`` naming
+the file, instead of silently resuming or evaluating wrong weights.
 
 PRNG key leaves are stored as their raw ``uint32`` key data and re-wrapped on load.
 Restoring needs a template state with the same structure (e.g. ``jax.eval_shape`` of
@@ -15,8 +20,11 @@ Nothing is pickled.
 
 from __future__ import annotations
 
+import hashlib
 import os
 import re
+import warnings
+from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
@@ -27,8 +35,9 @@ from flax import serialization
 
 from swarm_bench.core.io import atomic_write_bytes
 
-FORMAT = "swarm-bench-checkpoint-v1"
+FORMAT = "swarm-bench-checkpoint-v2"
 _NAME = re.compile(r"^ckpt_(\d{8})\.msgpack$")
+_CORRUPT_FIX = "delete it (training resumes from the newest intact checkpoint with --resume)"
 
 
 def _is_key(x: Any) -> bool:
@@ -39,7 +48,32 @@ def state_to_bytes(state: Any, meta: dict[str, Any]) -> bytes:
     """Serialise a pytree of arrays (keys allowed) plus a JSON-like ``meta`` dict."""
     leaves = jax.tree.leaves(state)
     raw = {str(i): np.asarray(jax.random.key_data(x) if _is_key(x) else x) for i, x in enumerate(leaves)}
-    return serialization.msgpack_serialize({"format": FORMAT, "meta": meta, "leaves": raw})
+    body = serialization.msgpack_serialize({"meta": meta, "leaves": raw})
+    return serialization.msgpack_serialize({"format": FORMAT, "sha256": hashlib.sha256(body).hexdigest(),
+                                            "body": body})
+
+
+def _payload(data: bytes, what: str) -> dict[str, Any]:
+    """The checked body ``{"meta", "leaves"}`` of checkpoint bytes; ``ValueError`` naming ``what``."""
+    try:
+        outer = serialization.msgpack_restore(data)
+    except Exception as exc:  # msgpack raises several types on garbage
+        raise ValueError(f"{what} is corrupt or not a swarm-bench checkpoint ({type(exc).__name__}: "
+                         f"{exc}); {_CORRUPT_FIX}") from None
+    ok = isinstance(outer, dict) and outer.get("format") == FORMAT and isinstance(outer.get("body"), bytes)
+    if not ok:
+        raise ValueError(f"{what} is not a {FORMAT} file (corrupt, written by something else or by a "
+                         f"swarm-bench without checkpoint digests); {_CORRUPT_FIX}")
+    if hashlib.sha256(outer["body"]).hexdigest() != outer.get("sha256"):
+        raise ValueError(f"{what} is corrupt: its contents do not match the sha256 digest stored in it; "
+                         f"{_CORRUPT_FIX}")
+    try:
+        payload = serialization.msgpack_restore(outer["body"])
+    except Exception as exc:
+        raise ValueError(f"{what} is corrupt ({type(exc).__name__}: {exc}); {_CORRUPT_FIX}") from None
+    if not isinstance(payload, dict) or "leaves" not in payload:
+        raise ValueError(f"{what} is corrupt (no arrays); {_CORRUPT_FIX}")
+    return payload
 
 
 def state_from_bytes(template: Any, data: bytes, what: str = "checkpoint") -> tuple[Any, dict[str, Any]]:
@@ -48,13 +82,7 @@ def state_from_bytes(template: Any, data: bytes, what: str = "checkpoint") -> tu
     ``template`` leaves may be arrays or ``jax.ShapeDtypeStruct`` (from ``jax.eval_shape``).
     Raises ``ValueError`` naming ``what`` when the bytes are corrupt or do not match.
     """
-    try:
-        payload = serialization.msgpack_restore(data)
-    except Exception as exc:  # msgpack raises several types on garbage
-        raise ValueError(f"{what} is corrupt or not a swarm-bench checkpoint ({type(exc).__name__}: "
-                         f"{exc}); delete it or resume from an earlier checkpoint") from None
-    if not isinstance(payload, dict) or payload.get("format") != FORMAT or "leaves" not in payload:
-        raise ValueError(f"{what} is not a {FORMAT} file (corrupt or written by something else)")
+    payload = _payload(data, what)
     t_leaves, treedef = jax.tree.flatten(template)
     stored = payload["leaves"]
     if not isinstance(stored, dict) or len(stored) != len(t_leaves):
@@ -91,12 +119,27 @@ def checkpoint_path(ckpt_dir: str | os.PathLike, update: int) -> Path:
 
 
 def save_checkpoint(ckpt_dir: str | os.PathLike, state: Any, meta: dict[str, Any], keep: int = 3) -> Path:
-    """Write ``state`` atomically as the checkpoint of ``meta["update"]``; keep the newest ``keep``."""
+    """Write ``state`` atomically as the checkpoint of ``meta["update"]``; keep the newest ``keep``.
+
+    Checkpoints numbered after this one are deleted: training only moves forward, so a
+    later-numbered file is one this run abandoned (a corrupt checkpoint it fell back
+    from) and must never win the pruning over the checkpoint just written.
+    """
     path = checkpoint_path(ckpt_dir, meta["update"])
     atomic_write_bytes(path, state_to_bytes(state, meta))
-    for old in list_checkpoints(ckpt_dir)[:-keep]:
+    mine = []
+    for p in list_checkpoints(ckpt_dir):
+        if _update_of(p) > int(meta["update"]):
+            p.unlink(missing_ok=True)
+        else:
+            mine.append(p)
+    for old in mine[:-keep]:
         old.unlink(missing_ok=True)
     return path
+
+
+def _update_of(path: Path) -> int:
+    return int(_NAME.match(path.name).group(1))
 
 
 def list_checkpoints(ckpt_dir: str | os.PathLike) -> list[Path]:
@@ -107,11 +150,31 @@ def list_checkpoints(ckpt_dir: str | os.PathLike) -> list[Path]:
     return sorted(p for p in d.iterdir() if _NAME.match(p.name))
 
 
-def load_latest(ckpt_dir: str | os.PathLike, template: Any) -> tuple[Any, dict[str, Any], Path]:
-    """Restore the newest checkpoint in ``ckpt_dir``; ``ValueError`` if there is none or it is corrupt."""
+def load_latest(ckpt_dir: str | os.PathLike, template: Any, fallback: bool = False,
+                warn: Callable[[str], None] | None = None) -> tuple[Any, dict[str, Any], Path]:
+    """Restore the newest checkpoint in ``ckpt_dir``; returns ``(state, meta, path)``.
+
+    Raises ``ValueError`` (one line, naming the file) when there is none or the newest is
+    corrupt. With ``fallback`` a corrupt checkpoint is skipped with a warning (``warn``,
+    default :func:`warnings.warn`) and the next older one is tried; ``ValueError`` when
+    none is intact. A checkpoint that does not fit ``template`` (another config) always
+    raises: falling back past it would hide a mixed-up run directory.
+    """
     ckpts = list_checkpoints(ckpt_dir)
     if not ckpts:
         raise ValueError(f"no checkpoint (ckpt_*.msgpack) in {ckpt_dir}; the run saved none yet")
-    path = ckpts[-1]
-    state, meta = state_from_bytes(template, path.read_bytes(), what=f"checkpoint {path}")
-    return state, meta, path
+    warn = warn or (lambda msg: warnings.warn(msg, stacklevel=3))
+    for path in reversed(ckpts):
+        try:
+            data = path.read_bytes()
+            _payload(data, f"checkpoint {path}")
+        except (ValueError, OSError) as exc:
+            if not fallback:
+                raise ValueError(str(exc)) from None
+            if path == ckpts[0]:
+                raise ValueError(f"no intact checkpoint left in {ckpt_dir} (the oldest: {exc})") from None
+            warn(f"{exc}; falling back to the previous checkpoint")
+            continue
+        state, meta = state_from_bytes(template, data, what=f"checkpoint {path}")
+        return state, meta, path
+    raise AssertionError("unreachable")

@@ -9,6 +9,7 @@ updates as an uninterrupted one.
 
 from __future__ import annotations
 
+import contextlib
 import json
 import math
 import time
@@ -22,8 +23,12 @@ from swarm_bench.baselines.checkpoint import list_checkpoints, load_latest, save
 from swarm_bench.baselines.parallel import Placement, is_writer, place, state_shardings, to_host
 from swarm_bench.baselines.run import (
     build_from_config,
+    check_checkpoint,
+    check_new_run_dir,
+    checkpoint_meta,
     make_act_fn,
     read_run_config,
+    run_lock,
     seed_slice,
     state_template,
 )
@@ -159,31 +164,47 @@ def start_run(run_dir: Path, run_cfg: dict[str, Any], env, setup: Setup, progres
     """Write ``config.json`` into a fresh ``run_dir`` and train; returns the final TrainState.
 
     ``setup.placement`` (see :func:`.train.with_placement`) spreads the run over devices.
+    ``run_dir`` must be absent or empty (:func:`.run.check_new_run_dir`); the run holds
+    its lock (:func:`.run.run_lock`) until it returns.
     """
-    if (run_dir / "config.json").exists():
-        raise ValueError(f"{run_dir} already holds a run; use --resume {run_dir} or another --out")
+    check_new_run_dir(run_dir)
     if is_writer():
         run_dir.mkdir(parents=True, exist_ok=True)
-        atomic_write_text(run_dir / "config.json", json.dumps(run_cfg, indent=1) + "\n")
-    state = vmapped_init(setup, seed_keys(run_cfg["seeds"]))
-    return drive(run_dir, run_cfg, env, setup, state, [], [], progress=progress, log=log)
+    with _writing(run_dir):
+        if is_writer():
+            check_new_run_dir(run_dir)  # again under the lock: another process may have started here
+            atomic_write_text(run_dir / "config.json", json.dumps(run_cfg, indent=1) + "\n")
+        state = vmapped_init(setup, seed_keys(run_cfg["seeds"]))
+        return drive(run_dir, run_cfg, env, setup, state, [], [], progress=progress, log=log)
+
+
+def _writing(run_dir: Path):
+    """The run directory's lock on the writing process (several hosts: only process 0 writes)."""
+    return run_lock(run_dir) if is_writer() else contextlib.nullcontext()
 
 
 def resume_run(run_dir: Path, progress: bool = True, log=print, placement: Placement | None = None) -> Any:
     """Continue a run from its newest checkpoint (or from scratch if it saved none).
 
     ``placement`` may differ from the original run's: a checkpoint holds whole arrays.
+    A corrupt newest checkpoint is skipped with a warning (the next older intact one is
+    used); one that belongs to another run (:func:`.run.check_checkpoint`) is an error.
     """
+    with _writing(run_dir):
+        return _resume_run(run_dir, progress, log, placement)
+
+
+def _resume_run(run_dir: Path, progress: bool, log, placement: Placement | None) -> Any:
     run_cfg = read_run_config(run_dir)
     env, setup = build_from_config(run_cfg)
     setup = with_placement(setup, placement)
     seeds = run_cfg["seeds"]
     if list_checkpoints(run_dir / "checkpoints"):
         template = state_template(setup, seeds)
-        state, meta, path = load_latest(run_dir / "checkpoints", template)
+        state, meta, path = load_latest(run_dir / "checkpoints", template, fallback=True,
+                                        warn=lambda msg: log(f"warning: {msg}"))
+        check_checkpoint(meta, run_cfg, path)
         state = place(state, state_shardings(placement or Placement(), template))
-        if meta.get("task_config_hash") != run_cfg["task_config_hash"]:
-            raise ValueError(f"{path} belongs to another task config; cannot resume")
         update = int(meta["update"])
         log(f"resuming {run_dir} from {path.name} (update {update}/{setup.num_updates})")
     else:
@@ -246,8 +267,7 @@ def drive(run_dir: Path, run_cfg: dict[str, Any], env, setup: Setup, state: Any,
             if "catch_rate" in res[seeds[0]]:
                 msg += f", catch_rate {np.mean([np.mean(res[s]['catch_rate']) for s in seeds]):.3f}"
             bar.write(msg) if progress else log(msg)
-        meta = {"update": update, "task_config_hash": run_cfg["task_config_hash"],
-                "algo": run_cfg["algo"], "seeds": seeds}
+        meta = checkpoint_meta(run_cfg, update)
         host_state = to_host(state)  # every process joins the gather; process 0 writes
         if writer:
             save_checkpoint(ckpt_dir, host_state, meta)

@@ -10,15 +10,23 @@ A run directory holds::
     checkpoints/         ckpt_<update>.msgpack: the seed-vmapped TrainState as data
     learning_curve.png   mean training return over seeds with a min-max band
 
+    .lock                held (``flock``) by the one process writing the directory
+
 Everything a later process needs (``--resume``, ``swarm-bench eval``) is rebuilt from
-``config.json`` by :func:`build_from_config`.
+``config.json`` by :func:`build_from_config`. A run directory belongs to one run: every
+checkpoint records the run's seeds, algorithm, algorithm-config digest and task config
+hash, and :func:`check_checkpoint` refuses one that does not match ``config.json``.
 """
 
 from __future__ import annotations
 
+import contextlib
+import fcntl
+import hashlib
 import json
 import os
 import platform
+from collections.abc import Iterator
 from pathlib import Path
 from typing import Any
 
@@ -33,6 +41,12 @@ from swarm_bench.core.config import apply_overrides, to_dict
 from swarm_bench.registry import resolve, resolved_config
 
 RUN_FORMAT = "swarm-bench-run-v1"
+#: Keys of config.json every reader relies on, with their JSON types.
+_REQUIRED = {"task_id": str, "task_config_hash": str, "task_overrides": dict, "belief": bool, "algo": str,
+             "algo_config": dict, "seeds": list, "total_steps": int, "num_updates": int,
+             "steps_per_update": int, "eval_every": int, "eval_episodes": int, "eval_seed": int}
+#: The lock file of a run directory.
+LOCK_NAME = ".lock"
 
 
 def versions() -> dict[str, str]:
@@ -96,7 +110,82 @@ def read_run_config(run_dir: str | os.PathLike) -> dict[str, Any]:
         raise ValueError(f"{path} is not valid JSON ({exc})") from None
     if not isinstance(cfg, dict) or cfg.get("format") != RUN_FORMAT:
         raise ValueError(f"{path} is not a {RUN_FORMAT} config")
+    for key, kind in _REQUIRED.items():
+        v = cfg.get(key)
+        if key not in cfg or not isinstance(v, kind) or (kind is int and isinstance(v, bool)):
+            what = "lacks" if key not in cfg else f"has a {type(v).__name__} for"
+            raise ValueError(f"{path} {what} '{key}' (a JSON {kind.__name__} written by 'swarm-bench "
+                             "train'); the file was edited or truncated: restore it from the run's original "
+                             "config.json")
+    if not all(isinstance(s, int) and not isinstance(s, bool) for s in cfg["seeds"]) or not cfg["seeds"]:
+        raise ValueError(f"{path}: 'seeds' must be a non-empty list of integers; restore the original file")
     return cfg
+
+
+def config_digest(obj: Any) -> str:
+    """SHA-256 hex of a JSON object in canonical form (sorted keys): e.g. a run's ``algo_config``."""
+    return hashlib.sha256(json.dumps(obj, sort_keys=True, allow_nan=False).encode()).hexdigest()
+
+
+def checkpoint_meta(run_cfg: dict[str, Any], update: int) -> dict[str, Any]:
+    """Metadata stored in every checkpoint of a run: the update and the run's identity."""
+    return {"update": int(update), "task_config_hash": run_cfg["task_config_hash"], "algo": run_cfg["algo"],
+            "seeds": [int(s) for s in run_cfg["seeds"]],
+            "algo_config_sha256": config_digest(run_cfg["algo_config"])}
+
+
+def check_checkpoint(meta: dict[str, Any], run_cfg: dict[str, Any], path: os.PathLike | str) -> None:
+    """``ValueError`` naming ``path`` when a checkpoint belongs to another run than ``run_cfg``.
+
+    Compares seeds, algorithm, algorithm config (digest) and task config hash, so weights
+    of another run that ended up in this directory are never resumed or evaluated.
+    """
+    want = checkpoint_meta(run_cfg, 0)
+    for key in ("task_config_hash", "algo", "seeds", "algo_config_sha256"):
+        if meta.get(key) != want[key]:
+            raise ValueError(f"checkpoint {path} belongs to another run ({key} {meta.get(key)!r}, "
+                             f"config.json says {want[key]!r}); delete it, or evaluate the run it came from")
+
+
+def check_new_run_dir(run_dir: str | os.PathLike) -> None:
+    """``ValueError`` unless ``run_dir`` can hold a new run: absent, or an empty directory.
+
+    A non-empty directory could hold another run's files (its ``checkpoints/``), which
+    would then be pruned, resumed or evaluated as this run's; a file is not a directory.
+    """
+    d = Path(run_dir)
+    if d.exists() and not d.is_dir():
+        raise ValueError(f"--out {d} is a file, not a directory; give the path of a new directory")
+    if (d / "config.json").exists():
+        raise ValueError(f"{d} already holds a run; use --resume {d} or another --out")
+    other = sorted(p.name for p in d.iterdir() if p.name != LOCK_NAME) if d.is_dir() else []
+    if other:
+        raise ValueError(f"--out {d} is not empty ({len(other)} entries, e.g. {other[0]!r}) and holds no "
+                         "run; give a new or empty directory so no other files mix with this run's")
+
+
+@contextlib.contextmanager
+def run_lock(run_dir: str | os.PathLike) -> Iterator[None]:
+    """Hold ``run_dir/.lock`` exclusively while writing the run directory.
+
+    ``flock`` locks die with their process, so a killed run never leaves a stale lock.
+    A second writer fails at once with a ``ValueError`` (no waiting, no interleaved files).
+    """
+    path = Path(run_dir) / LOCK_NAME
+    fd = os.open(path, os.O_RDWR | os.O_CREAT, 0o666)
+    try:
+        fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
+    except BlockingIOError:
+        os.close(fd)
+        raise ValueError(f"{run_dir} is being written by another swarm-bench process (it holds {path}); "
+                         "wait for it to finish, or use another directory") from None
+    try:
+        os.ftruncate(fd, 0)
+        os.write(fd, f"{os.getpid()}\n".encode())
+        yield
+    finally:
+        os.close(fd)  # closing releases the lock
+
 
 
 def build_from_config(run_cfg: dict[str, Any]) -> tuple[Any, Setup]:
@@ -134,15 +223,14 @@ def load_policy(run_dir: str | os.PathLike):
     the run used ``ippo-belief``, not auto-reset), the deterministic policy
     ``act_fn(params, obs [n_agents, obs_dim], global_state, key) -> actions``,
     ``{seed: params}`` and the env steps per seed the checkpoint was trained for.
-    Raises ``ValueError`` for a missing/corrupt checkpoint or a changed task config.
+    Raises ``ValueError`` for a missing/corrupt checkpoint, one of another run
+    (:func:`check_checkpoint`) or a changed task config.
     """
     run_cfg = read_run_config(run_dir)
     env, setup = build_from_config(run_cfg)
     seeds = [int(s) for s in run_cfg["seeds"]]
-    state, meta, _ = load_latest(Path(run_dir) / "checkpoints", state_template(setup, seeds))
-    if meta.get("task_config_hash") != run_cfg["task_config_hash"]:
-        raise ValueError(f"checkpoint in {run_dir} belongs to task config {meta.get('task_config_hash')}, "
-                         f"not {run_cfg['task_config_hash']}")
+    state, meta, path = load_latest(Path(run_dir) / "checkpoints", state_template(setup, seeds))
+    check_checkpoint(meta, run_cfg, path)
     params = {s: seed_slice(state.params, i) for i, s in enumerate(seeds)}
     step = int(meta["update"]) * setup.steps_per_update
     return env, make_act_fn(setup), params, step

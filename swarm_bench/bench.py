@@ -116,7 +116,6 @@ def bench_task(task_id: str, batches: list[int], steps: int = 100, repeats: int 
     import jax
 
     import swarm_bench
-    from swarm_bench.core.wrappers import AutoReset, Batched
 
     overrides = dict(overrides or {})
     if int(steps) < 1 or int(repeats) < 1:
@@ -127,36 +126,22 @@ def bench_task(task_id: str, batches: list[int], steps: int = 100, repeats: int 
     base = swarm_bench.make(task_id, **overrides)  # validates task id and overrides first
     device = jax.devices()[0].device_kind
     results = []
+
+    def run(b: int, n: int = int(steps), r: int = int(repeats)):
+        return _measure(task_id, overrides, b, n, r, seed, full_reset)
+
     for batch in batches:
-        # full_reset: the plain vmap(AutoReset.step), which evaluates a reset for every env
-        # at every step (the A/B baseline of the compacted reset).
-        env = Batched(AutoReset(swarm_bench.make(task_id, **overrides)), batch, compact=not full_reset)
-
-        def rollout(state, key, env=env, batch=batch):
-            def body(carry, _):
-                state, key, acc = carry
-                key, k_act = jax.random.split(key)
-                state, ts = env.step(state, _random_actions(env, k_act, batch))
-                return (state, key, acc + _consume(ts)), None
-
-            init = (state, key, jax.numpy.float32(0.0))
-            (state, key, acc), _ = jax.lax.scan(body, init, None, length=int(steps))
-            return state, key, acc
-
-        key = jax.random.key(seed)
-        key, k_reset = jax.random.split(key)
-        state, _ = jax.jit(env.reset)(k_reset)
-        jax.block_until_ready(state)
-        t0 = time.perf_counter()
-        compiled = jax.jit(rollout).lower(state, key).compile()
-        compile_s = time.perf_counter() - t0
-        # One untimed warm-up run (allocations, thread pools), then the timed repeats.
-        state, key, acc = jax.block_until_ready(compiled(state, key))
-        best = float("inf")
-        for _ in range(int(repeats)):
-            t0 = time.perf_counter()
-            state, key, acc = jax.block_until_ready(compiled(state, key))
-            best = min(best, time.perf_counter() - t0)
+        try:
+            compile_s, best, acc = run(batch)
+        except Exception as exc:
+            if not is_out_of_memory(exc):
+                raise
+            fit = max((r["batch"] for r in results), default=None)
+            if fit is None:  # nothing measured yet: halve until a batch fits (1 step, 1 repeat)
+                fit = largest_fitting_batch(lambda b: run(b, 1, 1), batch)
+            hint = f"the largest batch that fit was {fit}: use --batch {fit}" if fit else \
+                "not even a batch of 1 fit: free the device or use another one"
+            raise ValueError(f"--batch {batch}: out of device memory (RESOURCE_EXHAUSTED); {hint}") from None
         env_sps = batch * int(steps) / best
         results.append({
             "task": base.task_id,
@@ -176,6 +161,70 @@ def bench_task(task_id: str, batches: list[int], steps: int = 100, repeats: int 
             "jax_version": jax.__version__,
         })
     return results
+
+
+def _measure(task_id: str, overrides: dict[str, Any], batch: int, steps: int, repeats: int, seed: int,
+             full_reset: bool) -> tuple[float, float, Any]:
+    """``(compile_s, best_s, checksum)`` of one batch size (see :func:`bench_task`)."""
+    import jax
+
+    import swarm_bench
+    from swarm_bench.core.wrappers import AutoReset, Batched
+
+    # full_reset: the plain vmap(AutoReset.step), which evaluates a reset for every env
+    # at every step (the A/B baseline of the compacted reset).
+    env = Batched(AutoReset(swarm_bench.make(task_id, **overrides)), batch, compact=not full_reset)
+
+    def rollout(state, key):
+        def body(carry, _):
+            state, key, acc = carry
+            key, k_act = jax.random.split(key)
+            state, ts = env.step(state, _random_actions(env, k_act, batch))
+            return (state, key, acc + _consume(ts)), None
+
+        init = (state, key, jax.numpy.float32(0.0))
+        (state, key, acc), _ = jax.lax.scan(body, init, None, length=steps)
+        return state, key, acc
+
+    key = jax.random.key(seed)
+    key, k_reset = jax.random.split(key)
+    state, _ = jax.jit(env.reset)(k_reset)
+    jax.block_until_ready(state)
+    t0 = time.perf_counter()
+    compiled = jax.jit(rollout).lower(state, key).compile()
+    compile_s = time.perf_counter() - t0
+    # One untimed warm-up run (allocations, thread pools), then the timed repeats.
+    state, key, acc = jax.block_until_ready(compiled(state, key))
+    best = float("inf")
+    for _ in range(repeats):
+        t0 = time.perf_counter()
+        state, key, acc = jax.block_until_ready(compiled(state, key))
+        best = min(best, time.perf_counter() - t0)
+    return compile_s, best, acc
+
+
+def is_out_of_memory(exc: BaseException) -> bool:
+    """True for XLA's out-of-memory error (``RESOURCE_EXHAUSTED``), whatever class carries it."""
+    return "RESOURCE_EXHAUSTED" in str(exc)
+
+
+def largest_fitting_batch(try_batch, failed: int, max_tries: int = 30) -> int | None:
+    """Largest of ``failed // 2, failed // 4, ...`` for which ``try_batch(b)`` does not run out of memory.
+
+    ``try_batch`` raises on failure (other errors propagate). None when even 1 fails.
+    """
+    b = failed // 2
+    for _ in range(max_tries):
+        if b < 1:
+            return None
+        try:
+            try_batch(b)
+            return b
+        except Exception as exc:
+            if not is_out_of_memory(exc):
+                raise
+        b //= 2
+    return None
 
 
 def format_table(results: list[dict[str, Any]]) -> str:

@@ -8,6 +8,7 @@ fast.
 from __future__ import annotations
 
 import argparse
+import errno
 import importlib
 import sys
 
@@ -35,6 +36,26 @@ def build_parser(command: str | None = None) -> argparse.ArgumentParser:
     return parser
 
 
+_OS_FIXES = {
+    errno.ENOSPC: "free disk space or write somewhere else",
+    errno.EDQUOT: "free disk space (quota) or write somewhere else",
+    errno.EROFS: "the file system is read-only: write somewhere else (e.g. --out DIR)",
+    errno.EACCES: "you may not write there: choose a directory you own (e.g. --out DIR)",
+    errno.EPERM: "you may not write there: choose a directory you own (e.g. --out DIR)",
+    errno.ENOTDIR: "a part of the path is a file, not a directory: give a directory path",
+    errno.EEXIST: "a file is in the way: give another path",
+    errno.EISDIR: "a directory is in the way: give a file path",
+    errno.ENOENT: "check the path",
+}
+
+
+def os_error_line(exc: OSError) -> str:
+    """One line for a file-system error: what failed, on which path, and what to do."""
+    where = f" ({exc.filename})" if exc.filename else ""
+    fix = _OS_FIXES.get(exc.errno, "check the path, its permissions and the free disk space")
+    return f"{exc.strerror or exc}{where}; {fix}"
+
+
 def main(argv: list[str] | None = None) -> int:
     """Entry point of the ``swarm-bench`` console script; returns the exit status."""
     argv = sys.argv[1:] if argv is None else list(argv)
@@ -55,6 +76,16 @@ def main(argv: list[str] | None = None) -> int:
         return int(importlib.import_module(args._module).run(args) or 0)
     except ValueError as exc:  # bad user input: one clear line, no traceback
         print(f"swarm-bench {args.command}: error: {exc}", file=sys.stderr)
+        return 2
+    except OSError as exc:  # the file system said no: read-only, full, a file where a folder goes
+        print(f"swarm-bench {args.command}: error: {os_error_line(exc)}", file=sys.stderr)
+        return 2
+    except Exception as exc:
+        if "RESOURCE_EXHAUSTED" not in str(exc):
+            raise
+        print(f"swarm-bench {args.command}: error: out of device memory (RESOURCE_EXHAUSTED); run less at "
+              "once: a smaller --batch (bench), num_envs=... or fewer --seeds (train), a smaller "
+              "--batch-size (eval)", file=sys.stderr)
         return 2
 
 

@@ -26,6 +26,8 @@ from typing import Any
 # Kept here (not imported from swarm_bench.policies) so building the CLI parser stays
 # free of JAX imports; make_policy validates the name.
 _POLICY_NAMES = ("greedy", "random")
+#: Largest evaluation key set index (keys derive from it as 31-bit data).
+MAX_EVAL_SEED = 2**31 - 1
 #: Metrics shown in the printed table, in this order (others follow alphabetically).
 _TABLE_ORDER = ("team_return", "discounted_return", "catch_rate", "episode_length", "belief_error")
 
@@ -59,6 +61,12 @@ def _check_common(args: argparse.Namespace) -> None:
         raise ValueError(f"--batch-size must be >= 1, got {args.batch_size}")
     if not 0.0 <= args.gamma <= 1.0:
         raise ValueError(f"--gamma must be in [0, 1], got {args.gamma}")
+    # Evaluation key sets are folded into a PRNG key as unsigned 32-bit data; scripted
+    # policies use --eval-seed .. --eval-seed + --seeds - 1.
+    last = args.eval_seed + (max(args.seeds, 1) - 1 if args.policy is not None else 0)
+    if args.eval_seed < 0 or last > MAX_EVAL_SEED:
+        raise ValueError(f"--eval-seed must be an integer in [0, {MAX_EVAL_SEED}] (with --policy, also "
+                         f"--eval-seed + --seeds - 1), got {args.eval_seed}; the boards use --eval-seed 0")
 
 
 def run(args: argparse.Namespace) -> int:
@@ -88,6 +96,10 @@ def _run_scripted(args: argparse.Namespace) -> tuple[dict[str, Any], str]:
     if os.path.isdir(args.target):
         raise ValueError(f"{args.target!r} is a directory; with --policy give a task id "
                          "(see 'swarm-bench list')")
+    if os.path.exists(os.path.join(args.out, "config.json")):
+        # Its eval.json holds the training run's own evaluations (what 'submit' reads).
+        raise ValueError(f"--out {args.out} is a training run directory; a scripted policy's eval.json "
+                         "would replace the run's: give another --out")
     overrides = parse_cli_overrides(args.overrides)
     env = swarm_bench.make(args.target, **overrides)
     act_fn = make_policy(args.policy, env)

@@ -56,6 +56,10 @@ class CatMouseContinuousConfig:
 
     def check(self) -> None:
         """Cross-field rules; raises ValueError naming the keys."""
+        for name in ("cat_radius", "mouse_radius"):
+            if getattr(self, name) <= 0:  # MuJoCo rejects a sphere of size 0 deep inside the model build
+                raise ValueError(f"{name}={getattr(self, name)} must be > 0 (a sphere radius in metres); "
+                                 f"give e.g. {name}=0.05")
         if self.catch_radius >= self.arena_size:
             raise ValueError(f"catch_radius={self.catch_radius} must be < arena_size={self.arena_size}")
         if 2 * max(self.cat_radius, self.mouse_radius) >= self.arena_size:

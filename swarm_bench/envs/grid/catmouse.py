@@ -5,7 +5,8 @@ The paper's discrete task with the rules of its original code (see the task card
 
 1. every uncaught mouse moves (evasion rule below), each with its own random draw, so
    mice on one cell can split up;
-2. every cat moves by its action (9 actions: stay + 8 king moves, clipped to the grid);
+2. every cat moves by its action (9 actions: stay + 8 king moves, clipped to the grid;
+   an id outside 0..8 is a ``ValueError`` when concrete and a stay under ``jit``);
 3. every cell holding at least one cat and one uncaught mouse catches all mice there;
    each cat is paid ``catch_reward`` per mouse caught on its cell, and every cat pays
    ``step_cost`` per step.
@@ -38,8 +39,12 @@ from swarm_bench.envs.grid.common import (
     distinct_cells,
     in_grid,
     index_from_bits,
+    valid_action_ids,
     window_hits,
 )
+
+#: Names of the action ids (``KING_MOVES`` order; rows grow downwards).
+ACTION_NAMES = ("stay", "up-left", "up", "up-right", "left", "right", "down-left", "down", "down-right")
 
 
 @dataclasses.dataclass(frozen=True)
@@ -128,7 +133,9 @@ class CatMouseGrid(Env):
         actions = self.check_actions(actions)
         key, k_mice = rng.split(state.key)
         mouse_pos = self._move_mice(k_mice, state)
-        a = jnp.clip(actions, 0, len(KING_MOVES) - 1)
+        # Out-of-range ids are an error when concrete and a stay (action 0) under jit, as in
+        # Lumberjacks; never clipped onto a real move. In-range ids index exactly as before.
+        a = jnp.where(valid_action_ids(self.task_id, actions, ACTION_NAMES), actions, 0).astype(jnp.int32)
         cat_pos = jnp.clip(state.cat_pos + self._moves[a], 0, self.cfg.grid_size - 1)
         # Catch resolution: a mouse is caught when any cat shares its cell.
         same = jnp.all(cat_pos[:, None, :] == mouse_pos[None, :, :], axis=-1)  # [n, m]

@@ -22,6 +22,21 @@ KING_MOVES = np.array(
 CROSS_MOVES = np.array([(0, 0), (1, 0), (0, -1), (-1, 0), (0, 1)], np.int32)
 
 
+def valid_action_ids(task_id: str, actions: jax.Array, names: tuple[str, ...]) -> jax.Array:
+    """``[n_agents]`` bool: which discrete ``actions`` are ids ``0 .. len(names) - 1``.
+
+    Concrete (not traced) actions out of range raise ``ValueError`` listing the valid ids
+    and their names; under ``jit`` the caller turns the invalid ones into a no-op.
+    """
+    n = len(names)
+    if not isinstance(actions, jax.core.Tracer):
+        bad = np.asarray(actions)
+        if np.any((bad < 0) | (bad >= n)):
+            raise ValueError(f"{task_id}: actions {bad.tolist()} contain values outside 0..{n - 1} "
+                             f"({', '.join(f'{i} {a}' for i, a in enumerate(names))})")
+    return (actions >= 0) & (actions < n)
+
+
 def window_offsets(radius: int) -> np.ndarray:
     """``[(2r+1)^2, 2]`` int32 cell offsets of a Chebyshev window, row-major.
 

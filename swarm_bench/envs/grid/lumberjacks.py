@@ -34,6 +34,7 @@ from swarm_bench.envs.grid.common import (
     cell_counts,
     floyd_distinct_cells,
     index_from_bits,
+    valid_action_ids,
     window_hits,
 )
 
@@ -196,14 +197,7 @@ class LumberjacksGrid(Env):
         """
         cfg = self.cfg
         actions = self.check_actions(actions)
-        if not isinstance(actions, jax.core.Tracer):
-            bad = np.asarray(actions)
-            if np.any((bad < 0) | (bad >= NUM_ACTIONS)):
-                raise ValueError(
-                    f"{self.task_id}: actions {bad.tolist()} contain values outside 0..{NUM_ACTIONS - 1} "
-                    f"({', '.join(f'{i} {a}' for i, a in enumerate(ACTION_NAMES))})"
-                )
-        valid = (actions >= 0) & (actions < NUM_ACTIONS)
+        valid = valid_action_ids(self.task_id, actions, ACTION_NAMES)
         a = jnp.where(valid, actions, 0).astype(jnp.int32)
         # The dynamics are deterministic, so step draws nothing and carries the key
         # unchanged (no key is ever used twice: only reset consumes it, and each reset

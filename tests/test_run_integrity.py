@@ -1,0 +1,161 @@
+"""Run directories cannot be silently corrupted (issue 14, probes 4, 5 and 7).
+
+Checkpoints carry a digest (a flipped byte is a one-line error naming the file; resume
+falls back to the newest intact checkpoint), a run directory belongs to one run (a
+non-empty ``--out`` is refused, a lock guards writers, a checkpoint of another run is
+refused on load), stale checkpoint files never win the pruning, and config.json is
+checked before use. One tiny training run (a few seconds on a CPU) serves every test.
+"""
+
+from __future__ import annotations
+
+import json
+import shutil
+
+import jax.numpy as jnp
+import numpy as np
+import pytest
+
+from swarm_bench import cli
+from swarm_bench.baselines import checkpoint as ckpt
+from swarm_bench.baselines import load_policy
+from swarm_bench.baselines.run import run_lock
+
+TINY = ["num_envs=8", "num_steps=8", "num_minibatches=2", "update_epochs=1", "hidden_size=16",
+        "chunk_updates=1"]
+UPDATES = 4
+ARGS = ["train", "catmouse-grid", *TINY, "--seeds", "2", "--steps", str(UPDATES * 64),
+        "--eval-episodes", "0", "--no-progress"]
+
+
+@pytest.fixture(scope="module")
+def run(tmp_path_factory):
+    out = tmp_path_factory.mktemp("integrity") / "run"
+    assert cli.main([*ARGS, "--out", str(out)]) == 0
+    return out
+
+
+def _copy(run, dest):
+    shutil.copytree(run, dest)
+    return dest
+
+
+def _flip_array_byte(path):
+    """Flip one byte inside the stored arrays (the middle of the file is array data)."""
+    data = bytearray(path.read_bytes())
+    data[len(data) // 2] ^= 0xFF
+    path.write_bytes(bytes(data))
+
+
+def _one_line_error(capsys) -> str:
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and "Traceback" not in err, err
+    return err
+
+
+def test_flipped_byte_in_a_checkpoint_is_a_one_line_error(run, tmp_path, capsys):
+    bad = _copy(run, tmp_path / "bad")
+    newest = ckpt.list_checkpoints(bad / "checkpoints")[-1]
+    _flip_array_byte(newest)
+    with pytest.raises(ValueError, match="do not match the sha256 digest") as err:
+        load_policy(bad)
+    assert str(newest) in str(err.value) and "\n" not in str(err.value)
+    assert cli.main(["eval", str(bad), "--episodes", "2"]) == 2
+    assert str(newest) in _one_line_error(capsys)
+
+
+def test_resume_falls_back_to_the_newest_intact_checkpoint(run, tmp_path, capsys):
+    bad = _copy(run, tmp_path / "resume")
+    ckpts = ckpt.list_checkpoints(bad / "checkpoints")
+    assert [c.name for c in ckpts] == [f"ckpt_{u:08d}.msgpack" for u in range(UPDATES - 2, UPDATES + 1)]
+    _flip_array_byte(ckpts[-1])
+    assert cli.main(["train", "--resume", str(bad), "--no-progress"]) == 0
+    out = capsys.readouterr().out
+    assert "warning: checkpoint" in out and "falling back" in out
+    assert f"from ckpt_{UPDATES - 1:08d}.msgpack" in out
+    # The update is recomputed: the final checkpoint is byte-identical to the intact run's.
+    final = f"ckpt_{UPDATES:08d}.msgpack"
+    assert (bad / "checkpoints" / final).read_bytes() == (run / "checkpoints" / final).read_bytes()
+
+
+def test_no_intact_checkpoint_left(run, tmp_path, capsys):
+    bad = _copy(run, tmp_path / "allbad")
+    for c in ckpt.list_checkpoints(bad / "checkpoints"):
+        _flip_array_byte(c)
+    assert cli.main(["train", "--resume", str(bad), "--no-progress"]) == 2
+    assert "no intact checkpoint left" in capsys.readouterr().err
+
+
+def test_checkpoint_of_another_run_is_refused(run, tmp_path):
+    other = _copy(run, tmp_path / "other")
+    cfg = json.loads((other / "config.json").read_text())
+    cfg["seeds"] = [5, 6]  # same shapes: only the recorded identity can tell
+    (other / "config.json").write_text(json.dumps(cfg))
+    with pytest.raises(ValueError, match=r"belongs to another run \(seeds \[0, 1\]"):
+        load_policy(other)
+    cfg["seeds"] = [0, 1]
+    cfg["algo_config"]["lr"] = cfg["algo_config"]["lr"] * 2
+    (other / "config.json").write_text(json.dumps(cfg))
+    with pytest.raises(ValueError, match="algo_config_sha256"):
+        load_policy(other)
+
+
+def test_non_empty_out_and_out_file_are_refused(run, tmp_path, capsys):
+    stale = tmp_path / "stale"
+    (stale / "checkpoints").mkdir(parents=True)
+    newest = ckpt.list_checkpoints(run / "checkpoints")[-1]
+    shutil.copy(newest, stale / "checkpoints" / "ckpt_99999999.msgpack")
+    assert cli.main([*ARGS, "--out", str(stale)]) == 2
+    assert "is not empty" in _one_line_error(capsys)
+    assert not (stale / "config.json").exists()
+    afile = tmp_path / "afile"
+    afile.write_text("x")
+    assert cli.main([*ARGS, "--out", str(afile)]) == 2
+    assert "is a file, not a directory" in _one_line_error(capsys)
+    assert cli.main([*ARGS, "--out", str(afile / "sub")]) == 2  # the OSError of mkdir, as one line
+    assert "Not a directory" in _one_line_error(capsys)
+    assert cli.main([*ARGS, "--out", str(run)]) == 2
+    assert "already holds a run" in _one_line_error(capsys)
+
+
+def test_stale_checkpoints_never_win_pruning(tmp_path):
+    state = {"w": jnp.arange(3.0)}
+    d = tmp_path / "ck"
+    for u in (1, 2):
+        ckpt.save_checkpoint(d, state, {"update": u})
+    ckpt.save_checkpoint(d, {"w": jnp.zeros(3)}, {"update": 99_999_999})  # a later-numbered leftover
+    path = ckpt.save_checkpoint(d, state, {"update": 3}, keep=2)
+    assert [p.name for p in ckpt.list_checkpoints(d)] == ["ckpt_00000002.msgpack", path.name]
+    back, meta, got = ckpt.load_latest(d, state)
+    assert got == path and meta == {"update": 3}
+    np.testing.assert_array_equal(back["w"], state["w"])
+
+
+def test_a_second_writer_is_locked_out(run, tmp_path, capsys):
+    locked = _copy(run, tmp_path / "locked")
+    with run_lock(locked):
+        assert cli.main(["train", "--resume", str(locked), "--no-progress"]) == 2
+        assert "being written by another swarm-bench process" in _one_line_error(capsys)
+    with run_lock(locked):  # released on exit: the lock can be taken again
+        pass
+
+
+def test_config_without_algo_config_is_one_line(run, tmp_path, capsys):
+    broken = _copy(run, tmp_path / "noalgo")
+    cfg = json.loads((broken / "config.json").read_text())
+    del cfg["algo_config"]
+    (broken / "config.json").write_text(json.dumps(cfg))
+    for argv in (["eval", str(broken), "--episodes", "2"], ["train", "--resume", str(broken)]):
+        assert cli.main(argv) == 2
+        assert "lacks 'algo_config'" in _one_line_error(capsys)
+
+
+def test_checkpoints_without_a_digest_are_refused(tmp_path):
+    from flax import serialization
+
+    d = tmp_path / "old"
+    d.mkdir()
+    (d / "ckpt_00000001.msgpack").write_bytes(serialization.msgpack_serialize(
+        {"format": "swarm-bench-checkpoint-v1", "meta": {"update": 1}, "leaves": {"0": np.zeros(3)}}))
+    with pytest.raises(ValueError, match="without checkpoint digests"):
+        ckpt.load_latest(d, {"w": jnp.zeros(3)})
