@@ -22,6 +22,7 @@ nav:
   - Usage: usage.md
   - Tasks:
       - catmouse-continuous: tasks/catmouse-continuous.md
+      - catmouse-continuous-v1 (contacts): tasks/catmouse-continuous-v1.md
       - catmouse-grid: tasks/catmouse-grid.md
       - lumberjacks-grid: tasks/lumberjacks-grid.md
   - Beliefs: beliefs.md
