@@ -10,7 +10,9 @@ Each TOML file declares one task variant::
     grid_size = 4
 
 ``make("catmouse-grid")`` resolves to the latest version; ``make("catmouse-grid-v0")``
-pins one. The :func:`config_hash` of the resolved parameters (stable over key order)
+pins one. A file with ``preview = true`` registers a version that the family name does not
+resolve to until it is promoted (it meets its acceptance floors): it is reachable only by its
+versioned id. The :func:`config_hash` of the resolved parameters (stable over key order)
 identifies exactly which variant a result came from.
 """
 
@@ -42,6 +44,8 @@ class TaskSpec:
     params: dict[str, Any]
     gym_id: str
     source: str
+    #: Not (yet) the family's latest version: ``make(name)`` skips it.
+    preview: bool = False
 
     @property
     def task_id(self) -> str:
@@ -71,6 +75,7 @@ def _load_specs() -> dict[str, TaskSpec]:
             params=dict(raw.get("params", {})),
             gym_id=raw.get("gym_id", ""),
             source=path.name,
+            preview=bool(raw.get("preview", False)),
         )
         if spec.task_id in specs:
             raise RuntimeError(f"task {spec.task_id} declared twice ({path.name})")
@@ -84,7 +89,7 @@ def task_ids() -> list[str]:
 
 
 def resolve(task_id: str) -> TaskSpec:
-    """Find the spec for ``"name-vN"`` or ``"name"`` (latest version).
+    """Find the spec for ``"name-vN"`` or ``"name"`` (latest version not marked ``preview``).
 
     Raises ``ValueError`` listing the registered tasks when nothing matches.
     """
@@ -94,6 +99,7 @@ def resolve(task_id: str) -> TaskSpec:
     m = _ID_RE.match(task_id or "")
     if m and m.group("version") is None:
         versions = [s for s in specs.values() if s.name == m.group("name")]
+        versions = [s for s in versions if not s.preview] or versions
         if versions:
             return max(versions, key=lambda s: s.version)
     names = sorted({s.name for s in specs.values()})
@@ -113,9 +119,15 @@ def resolved_config(spec: TaskSpec, overrides: dict[str, Any]):
 def config_hash(task_id: str, cfg: Any) -> str:
     """12-hex-digit SHA-256 of the versioned task id and its resolved parameters.
 
-    Canonical JSON (sorted keys) makes it independent of key order.
+    Canonical JSON (sorted keys) makes it independent of key order. Fields declared
+    ``param(..., added=True)`` are left out while at their default (see
+    :func:`swarm_bench.core.config.param`), so adding such a field moves no hash.
     """
-    payload = json.dumps({"task": task_id, "params": dataclasses.asdict(cfg)},
+    params = dataclasses.asdict(cfg)
+    for f in dataclasses.fields(cfg):
+        if f.metadata.get("added") and params[f.name] == f.default:
+            del params[f.name]
+    payload = json.dumps({"task": task_id, "params": params},
                          sort_keys=True, separators=(",", ":"))
     return hashlib.sha256(payload.encode()).hexdigest()[:12]
 

@@ -1,0 +1,285 @@
+"""GPU measurements of catmouse-continuous-v1 (issue 18): speed vs MPE and v0, JAX vs Warp
+agreement, soundness, solver settings and a stage profile, in one process.
+
+    XLA_PYTHON_CLIENT_PREALLOCATE=false python -m swarm_bench.envs.catmouse_continuous.bench_v1 \
+        --parts agree,sound,settings,stages,speed --out $OUT/v1.json
+
+Throughput protocol (as ``bench_vs_mpe``): one jitted ``lax.scan`` of ``--steps`` steps over a
+batch, uniform random actions drawn inside, every observation, reward and the communication
+components summed into the carry (so XLA cannot drop them); compile excluded; env-steps/s =
+batch * steps / best of ``--reps`` timed calls. Ours runs as ``Batched(AutoReset(env), B)``.
+MPE is JaxMARL's ``simple_tag`` with continuous actions and its default 2 obstacles; its own
+body overlap (its collisions are soft penalty forces) is measured in the same run.
+Every number is printed as one JSON line as soon as it exists (a cut-off run keeps what it had).
+"""
+
+from __future__ import annotations
+
+import argparse
+import datetime
+import json
+import sys
+import time
+
+import jax
+import jax.numpy as jnp
+
+import swarm_bench
+from swarm_bench.core.locality import locality_info
+from swarm_bench.core.wrappers import AutoReset, Batched
+from swarm_bench.envs.catmouse_continuous import mice
+from swarm_bench.envs.catmouse_continuous.bench_vs_mpe import _import_simple_tag, _timeit
+from swarm_bench.envs.catmouse_continuous.soundness import measure
+
+#: (cats, mice) -> (arena side used for v1, batches tried). 64 + 32 needs a 6 m arena to pass
+#: v1's crowding rule with 3 obstacles; smaller scenes use the task's 4 m.
+SIZES = {(3, 2): (4.0, (16384, 65536)), (16, 8): (4.0, (8192, 32768)),
+         (32, 16): (4.0, (4096, 16384)), (64, 32): (6.0, (2048, 8192)), (128, 64): (8.0, (1024, 4096))}
+_RESULTS: list[dict] = []
+#: The implementation measured as "warp" (``--impl jax`` smoke-tests this script on a CPU).
+WARP = "warp"
+#: Every batch is divided by this (``--batch-div``; > 1 only for CPU smoke tests).
+DIV = 1
+_T0 = time.time()
+
+
+def emit(**row) -> None:
+    """Print ``row`` as a JSON line and keep it for ``--out``."""
+    row["t_s"] = round(time.time() - _T0, 1)
+    _RESULTS.append(row)
+    print(json.dumps(row), flush=True)
+
+
+def v1(n: int, m: int, impl: str, batch: int, **kw):
+    """A v1 env for ``batch`` parallel copies (Warp's contact buffers sized for it)."""
+    arena = SIZES.get((n, m), (4.0, ()))[0]
+    return swarm_bench.make("catmouse-continuous-v1", n_cats=n, n_mice=m, arena_size=arena, impl=impl,
+                            warp_max_envs=batch, **kw)
+
+
+def env_rate(env, batch: int, steps: int, reps: int) -> float:
+    """Env-steps/s of ``Batched(AutoReset(env), batch)`` under random actions (outputs consumed)."""
+    benv = Batched(AutoReset(env), batch)
+    state, _ = jax.jit(benv.reset)(jax.random.key(0))
+    lo, hi = float(env.action_space.low[0]), float(env.action_space.high[0])
+    shape = (batch, *env.action_shape)
+
+    @jax.jit
+    def roll(state, key):
+        def body(carry, k):
+            s, acc = carry
+            s, ts = benv.step(s, jax.random.uniform(k, shape, minval=lo, maxval=hi))
+            return (s, acc + jnp.sum(ts.obs) + jnp.sum(ts.reward) + jnp.sum(ts.info["components"])), None
+        return jax.lax.scan(body, (state, jnp.float32(0)), jax.random.split(key, steps))[0]
+
+    return batch * steps / _timeit(roll, (state, jax.random.key(1)), reps)
+
+
+def mpe_rate(n: int, m: int, batch: int, steps: int, reps: int) -> tuple[float, dict]:
+    """Env-steps/s of MPE simple_tag (2 obstacles) and its overlap statistics over that rollout."""
+    env = _import_simple_tag()(num_good_agents=m, num_adversaries=n, action_type="Continuous")
+    _, state = jax.jit(jax.vmap(env.reset))(jax.random.split(jax.random.key(0), batch))
+    agents, na = env.agents, n + m
+    rad = env.rad
+
+    def overlap(p):                               # [E, 2] -> per agent deepest overlap, m
+        d = jnp.linalg.norm(p[:na, None] - p[None], axis=-1) + jnp.eye(na, p.shape[0]) * 1e9
+        return jnp.max(rad[:na, None] + rad[None] - d, axis=1)
+
+    @jax.jit
+    def roll(state, key):
+        def body(carry, k):
+            s, acc, worst, n_deep = carry
+            ka, ks = jax.random.split(k)
+            a = jax.random.uniform(ka, (na, batch, 5))
+            obs, s, rew, dones, _ = jax.vmap(env.step)(jax.random.split(ks, batch), s,
+                                                       {ag: a[i] for i, ag in enumerate(agents)})
+            acc = acc + sum(jnp.sum(o) for o in obs.values()) + sum(jnp.sum(r) for r in rew.values())
+            ov = jax.vmap(overlap)(s.p_pos)                                   # [B, na]
+            frac = ov / jnp.minimum(rad[:na], 0.05)                           # of the smaller radius
+            return (s, acc + jnp.sum(dones["__all__"]), jnp.maximum(worst, jnp.max(ov)),
+                    n_deep + jnp.sum(frac > 0.2)), None
+        return jax.lax.scan(body, (state, jnp.float32(0), jnp.float32(0), jnp.int32(0)),
+                            jax.random.split(key, steps))[0]
+
+    rate = batch * steps / _timeit(roll, (state, jax.random.key(1)), reps)
+    _, _, worst, n_deep = roll(state, jax.random.key(2))
+    return rate, {"mpe_max_overlap_m": float(worst),
+                  "mpe_frac_agent_steps_overlap_gt_20pct": float(n_deep) / (batch * steps * na)}
+
+
+def part_agree(a) -> None:
+    """JAX vs Warp: same resets and actions, 16 + 8, batch 64; per-step max |qpos| difference;
+    and the lax.scan check (carried final state vs a Python loop; stacked outputs non-zero?)."""
+    n, m, b, steps = 16, 8, 64, 40
+    ej, ew = v1(n, m, "jax", b), v1(n, m, WARP, b)
+    keys = jax.random.split(jax.random.key(7), b)
+    sj, _ = jax.jit(jax.vmap(ej.reset))(keys)
+    sw, _ = jax.jit(jax.vmap(ew.reset))(keys)
+    stj, stw = jax.jit(jax.vmap(ej.step)), jax.jit(jax.vmap(ew.step))
+    acts = jax.random.uniform(jax.random.key(8), (steps, b, n, 2), minval=-1.0, maxval=1.0)
+    diffs = []
+    for t in range(steps):
+        sj, tj = stj(sj, acts[t])
+        sw, tw = stw(sw, acts[t])
+        diffs.append(float(jnp.max(jnp.abs(sj.qpos - sw.qpos))))
+        if t == 0:
+            emit(part="agree", reward_equal_step0=bool(jnp.all(tj.reward == tw.reward)))
+    emit(part="agree", cats=n, mice=m, batch=b, max_abs_qpos_diff_per_step=diffs,
+         caught_equal_final=bool(jnp.all(sj.caught == sw.caught)))
+    s0, _ = jax.jit(jax.vmap(ew.reset))(keys)
+
+    @jax.jit
+    def scan(s):
+        def body(s, a):
+            s, ts = jax.vmap(ew.step)(s, a)
+            return s, (s.qpos, ts.reward)
+        return jax.lax.scan(body, s, acts[:10])
+
+    final, (qs, rs) = scan(s0)
+    loop_q = _loop(stw, s0, acts[:10])
+    emit(part="agree", scan_final_matches_loop=float(jnp.max(jnp.abs(final.qpos - loop_q))),
+         stacked_qpos_all_zero=bool(jnp.all(qs == 0)), stacked_reward_all_zero=bool(jnp.all(rs == 0)),
+         stacked_qpos_last_vs_final=float(jnp.max(jnp.abs(qs[-1] - final.qpos))))
+
+
+def _loop(step, s, acts):
+    for t in range(acts.shape[0]):
+        s, _ = step(s, acts[t])
+    return s.qpos
+
+
+def part_sound(a) -> None:
+    """Soundness under Warp: 16 + 8 (all four action sequences) and 64 + 32 (bang), batch 1024."""
+    for (n, m), pols in (((16, 8), ("bang", "greedy", "pile", "random")), ((64, 32), ("bang", "pile"))):
+        env = v1(n, m, WARP, 1024)
+        for pol in pols:
+            emit(part="sound", cats=n, mice=m, **measure(env, pol, a.sound_batch, 200))
+
+
+SETTINGS = (
+    {}, {"substeps": 2}, {"substeps": 2, "contact_refsafe": False},
+    {"solver": "CG"}, {"iterations": 2}, {"contact_margin": 0.0}, {"substeps": 3},
+)
+
+
+def part_settings(a) -> None:
+    """What each solver/step setting costs (16 + 8 and 32 + 16, Warp) and what soundness it gives."""
+    for (n, m), b in (((16, 8), 32768 // DIV), ((32, 16), 16384 // DIV)):
+        for kw in SETTINGS:
+            env = v1(n, m, WARP, b, **kw)
+            rate = env_rate(env, b, a.steps, a.reps)
+            snd = measure(env, "bang", 512, 200) if (n, m) == (16, 8) else {}
+            emit(part="settings", cats=n, mice=m, batch=b, settings=kw, rate=rate,
+                 body_p999=snd.get("body_p999"), wall_p999=snd.get("wall_p999"))
+            if time.time() - _T0 > a.budget_s:
+                return
+    # Contact buffer size (Warp): a tighter naconmax/njmax bound per env.
+    b = 32768 // DIV
+    env = v1(16, 8, WARP, b)
+    from swarm_bench._mjx import mjx
+    for per_env in (40, 200):
+        kw = {"naconmax": per_env * b, "njmax": per_env} if env.impl == "warp" else {}
+        env._data0 = mjx.make_data(env.mjx_model, impl=env.impl, **kw)
+        emit(part="settings", cats=16, mice=8, batch=b, settings={"contacts_per_env": per_env},
+             rate=env_rate(env, b, a.steps, a.reps))
+
+
+def part_stages(a) -> None:
+    """Cumulative per-stage rates at 16 + 8 (Warp, batch 32768): physics only, + mice, + obs,
+    + graph; and the bare vmapped step without AutoReset."""
+    n, m, b = 16, 8, 32768 // DIV
+    env = v1(n, m, WARP, b)
+    c = env.cfg
+    state, _ = jax.jit(jax.vmap(env.reset))(jax.random.split(jax.random.key(0), b))
+
+    def partial(s, a_, upto):
+        ctrl_m = jnp.zeros((2 * m,))
+        key, km = jax.random.split(s.key)
+        if upto >= 1:
+            p = s.qpos.reshape(-1, 2)
+            mv, heading, _ = mice.mouse_velocities(
+                km, p[n:], s.heading, ~s.caught, p[:n], env._lo, env._hi, sense_radius=c.mouse_sense_radius,
+                flee_speed=c.mouse_speed, wander_speed=c.mouse_wander_speed, flee_noise=c.mouse_flee_noise,
+                wander_noise=c.mouse_wander_noise)
+            ctrl_m, s = mv.reshape(-1), s.replace(heading=heading)
+        qpos, qvel, warm = env._physics(s, jnp.concatenate([env._force(a_), ctrl_m]))
+        s = s.replace(key=key, qpos=qpos, qvel=qvel, qacc_warmstart=warm)
+        acc = jnp.sum(qpos)
+        if upto >= 2:
+            acc = acc + jnp.sum(env._get_obs(s))
+        if upto >= 3:
+            info = locality_info(qpos.reshape(-1, 2)[:n], env.comm_radius, "euclidean")
+            acc = acc + jnp.sum(info["components"])
+        return s, acc
+
+    for upto, name in enumerate(("physics", "+mice", "+obs", "+graph")):
+        @jax.jit
+        def roll(state, key, upto=upto):
+            def body(carry, k):
+                s, acc = carry
+                act = jax.random.uniform(k, (b, n, 2), minval=-1.0, maxval=1.0)
+                s, x = jax.vmap(lambda s_, a_: partial(s_, a_, upto))(s, act)
+                return (s, acc + jnp.sum(x)), None
+            return jax.lax.scan(body, (state, jnp.float32(0)), jax.random.split(key, a.steps))[0]
+        emit(part="stages", cats=n, mice=m, batch=b, stage=name,
+             rate=b * a.steps / _timeit(roll, (state, jax.random.key(1)), a.reps))
+
+
+def part_speed(a) -> None:
+    """Full env step: v1 (Warp; JAX at small sizes), v0 and MPE at every size, best batch each."""
+    sizes = [tuple(int(x) for x in s.split("+")) for s in a.sizes.split(",")]
+    for n, m in sizes:
+        _, batches = SIZES[(n, m)]
+        for i, b in enumerate(x // DIV for x in batches):
+            emit(part="speed", who="v1-warp", cats=n, mice=m, batch=b, rate=env_rate(v1(n, m, WARP, b), b,
+                                                                                     a.steps, a.reps))
+            if (n + m) <= 24 and i == 0:        # MJX-JAX with contacts: slow, one batch is enough
+                emit(part="speed", who="v1-jax", cats=n, mice=m, batch=b,
+                     rate=env_rate(v1(n, m, "jax", b), b, a.steps, a.reps))
+            if (n, m) != (128, 64):
+                v0 = swarm_bench.make("catmouse-continuous-v0", n_cats=n, n_mice=m)
+                emit(part="speed", who="v0", cats=n, mice=m, batch=b, rate=env_rate(v0, b, a.steps, a.reps))
+                rate, ov = mpe_rate(n, m, b, a.steps, a.reps)
+                emit(part="speed", who="mpe", cats=n, mice=m, batch=b, rate=rate, **ov)
+            if time.time() - _T0 > a.budget_s:
+                return
+
+
+def main(argv: list[str] | None = None) -> int:
+    """Run the chosen ``--parts``; JSON lines on stdout, all rows in ``--out``."""
+    p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    p.add_argument("--parts", default="agree,sound,settings,stages,speed")
+    p.add_argument("--sizes", default="3+2,16+8,32+16,64+32,128+64")
+    p.add_argument("--steps", type=int, default=50)
+    p.add_argument("--reps", type=int, default=2)
+    p.add_argument("--budget-s", type=float, default=480.0, help="stop starting new items after this")
+    p.add_argument("--out", default="")
+    p.add_argument("--batch-div", type=int, default=1, help="divide every batch (CPU smoke tests)")
+    p.add_argument("--sound-batch", type=int, default=1024)
+    p.add_argument("--impl", default="warp", help="implementation measured as Warp (jax: CPU smoke test)")
+    a = p.parse_args(argv)
+    p_div = a.batch_div
+    global WARP, DIV
+    WARP, DIV = a.impl, p_div
+    emit(meta=True, device=str(jax.devices()[0].device_kind), jax=jax.__version__,
+         date=datetime.datetime.now(datetime.UTC).isoformat(timespec="minutes"),
+         command=" ".join(["python -m swarm_bench.envs.catmouse_continuous.bench_v1", *sys.argv[1:]]))
+    parts = {"agree": part_agree, "sound": part_sound, "settings": part_settings, "stages": part_stages,
+             "speed": part_speed}
+    for name in a.parts.split(","):
+        if time.time() - _T0 > a.budget_s:
+            emit(skipped=name)
+            continue
+        try:
+            parts[name](a)
+        except Exception as e:  # noqa: BLE001  (a failed part must not lose the others' numbers)
+            emit(part=name, error=f"{type(e).__name__}: {e}"[:2000])
+        if a.out:
+            with open(a.out, "w") as fh:
+                json.dump(_RESULTS, fh, indent=1)
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

@@ -1,0 +1,311 @@
+"""catmouse-continuous-v1: v0's task with real MuJoCo contact physics and obstacles.
+
+Everything collides through MuJoCo's collision and constraint pipeline (scene:
+``contact_scene.py``): cats, mice, four wall planes and ``n_obstacles`` static spheres placed
+per episode through mocap bodies. Mice are actuated: v0's scripted evasion (``mice.py``) gives
+a desired velocity that bounded-force velocity servos track, so a pinned mouse stays pinned.
+Nothing writes ``qpos``/``qvel`` after reset. The state keeps what MuJoCo carries between
+steps here (``qpos``, ``qvel``, the solver warm start ``qacc_warmstart``) plus the obstacle
+layout; a template ``mjx.Data`` is filled from them each step (``test_rebuild_is_exact``).
+Rewards, catches, termination, truncation and the communication graph are v0's (inherited).
+Units: metres, seconds, newtons. Task card: docs/tasks/catmouse-continuous-v1.md.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import importlib.util
+import math
+
+import gymnasium
+import jax
+import jax.numpy as jnp
+import numpy as np
+from flax import struct
+
+from swarm_bench._mjx import WARP_IMPORT_MESSAGE, mjx
+from swarm_bench.core.config import param
+from swarm_bench.core.locality import pairwise_distance
+from swarm_bench.core.types import sanitize_continuous
+from swarm_bench.envs.catmouse_continuous import mice
+from swarm_bench.envs.catmouse_continuous.contact_scene import (
+    ContactParams,
+    body_z,
+    build_contact_model,
+    obstacle_dz,
+)
+from swarm_bench.envs.catmouse_continuous.env import CatMouseContinuous, CatMouseContinuousConfig
+from swarm_bench.envs.catmouse_continuous.scene import SceneParams
+
+#: Candidate positions drawn per entity at reset (static-shape rejection sampling).
+SPAWN_CANDIDATES = 16
+#: Free space kept at spawn between any two entities beyond contact distance, m.
+SPAWN_GAP = 0.02
+
+
+@dataclasses.dataclass(frozen=True)
+class CatMouseContactConfig(CatMouseContinuousConfig):
+    """v0's parameters (same meaning) plus contact physics and obstacles (SI units)."""
+
+    substeps: int = param(4, lo=1, hi=100, doc="physics steps (mjx.step) per control step")
+    n_obstacles: int = param(3, lo=0, hi=64, doc="static obstacles placed per episode")
+    obstacle_min_radius: float = param(0.15, lo=0.01, hi=100.0, doc="smallest obstacle footprint radius, m")
+    obstacle_max_radius: float = param(0.3, lo=0.01, hi=100.0, doc="largest obstacle footprint radius, m")
+    obstacle_features: int = param(3, lo=0, hi=64, doc="K nearest seen obstacles in each cat's observation")
+    mouse_mass: float = param(0.5, lo=1e-3, hi=100.0, doc="mouse mass, kg")
+    mouse_response_time: float = param(0.1, lo=1e-3, hi=100.0, doc="mouse servo mass / kv, s")
+    mouse_max_force: float = param(2.5, lo=0.0, hi=1e4, doc="force bound of each mouse servo axis, N")
+    contact_margin: float = param(0.01, lo=0.0, hi=1.0, doc="contacts act from this gap on, m")
+    contact_timeconst: float = param(0.02, lo=1e-4, hi=1.0, doc="solref time constant of contacts, s")
+    contact_refsafe: bool = param(True, doc="clamp contact time constants to >= 2 physics steps")
+    solver: str = param("Newton", choices=("Newton", "CG"), doc="MuJoCo constraint solver")
+    iterations: int = param(1, lo=1, hi=100, doc="solver iterations per physics step")
+    impl: str = param("auto", choices=("auto", "jax", "warp"), doc="MJX implementation (auto: warp on CUDA)")
+    warp_max_envs: int = param(32768, lo=1, hi=1 << 22, doc="most parallel envs (sizes Warp contact buffers)")
+
+    def check(self) -> None:
+        """v0's rules plus catch radius, obstacle and crowding rules; ValueError names the keys."""
+        super().check()
+        if self.catch_radius <= self.cat_radius + self.mouse_radius:
+            raise ValueError(
+                f"catch_radius={self.catch_radius} must exceed cat_radius + mouse_radius = "
+                f"{self.cat_radius + self.mouse_radius}: bodies do not overlap, so no smaller one catches")
+        if self.obstacle_min_radius > self.obstacle_max_radius:
+            raise ValueError("obstacle_min_radius must be <= obstacle_max_radius")
+        dt = self.control_dt / self.substeps
+        if dt > self.mouse_response_time:
+            raise ValueError(f"control_dt/substeps={dt} s exceeds mouse_response_time="
+                             f"{self.mouse_response_time} s: the mouse servo would overshoot; raise substeps")
+        area = (self.n_cats * (self.cat_radius + 0.05) ** 2 + self.n_mice * (self.mouse_radius + 0.05) ** 2
+                + self.n_obstacles * (self.obstacle_max_radius + 2 * self.cat_radius) ** 2) * math.pi
+        if area > 0.5 * self.arena_size ** 2:
+            raise ValueError(f"arena too crowded to spawn without overlaps: bodies and obstacles need "
+                             f"{area:.1f} m^2 > half the arena ({0.5 * self.arena_size ** 2:.1f}); raise "
+                             "arena_size or lower n_cats/n_mice/n_obstacles")
+
+
+@struct.dataclass
+class CatMouseContactState:
+    """``qpos``/``qvel`` ``[2(N+M)]`` (v0's layout), ``qacc_warmstart`` ``[2(N+M)]`` (solver warm
+    start), ``obstacles`` ``[K, 3]`` (x, y, footprint radius, m; radius 0 = absent), ``heading``
+    ``[M]`` (rad), ``caught`` ``[M]`` bool, ``t`` control steps."""
+
+    key: jax.Array
+    t: jax.Array
+    qpos: jax.Array
+    qvel: jax.Array
+    qacc_warmstart: jax.Array
+    obstacles: jax.Array
+    heading: jax.Array
+    caught: jax.Array
+
+
+def resolve_impl(impl: str) -> str:
+    """The MJX implementation to use: ``"auto"`` -> ``"warp"`` on a CUDA default device with
+    ``warp`` importable, else ``"jax"``. ``"warp"`` without both raises a one-line ValueError."""
+    gpu = jax.default_backend() == "gpu"
+    has_warp = importlib.util.find_spec("warp") is not None
+    if impl == "auto":
+        return "warp" if gpu and has_warp else "jax"
+    if impl == "warp" and not (gpu and has_warp):
+        why = "warp-lang is not installed" if not has_warp else f"JAX's backend is {jax.default_backend()!r}"
+        raise ValueError(f"impl='warp' needs an NVIDIA GPU and warp-lang, but {why} "
+                         f"({WARP_IMPORT_MESSAGE or 'no import message'}); install swarm-bench[warp] "
+                         "on a CUDA machine or pass impl=jax")
+    return impl
+
+
+class CatMouseContact(CatMouseContinuous):
+    """v0's cats and mice with MuJoCo contacts, actuated mice and static obstacles."""
+
+    @staticmethod
+    def default_config() -> CatMouseContactConfig:
+        """The default (frozen) config; override through ``swarm_bench.make``."""
+        return CatMouseContactConfig()
+
+    def __init__(self, cfg: CatMouseContactConfig | None = None):
+        cfg = cfg or self.default_config()
+        cfg.check()
+        self.cfg, c = cfg, cfg
+        n, m, k = cfg.n_cats, cfg.n_mice, cfg.n_obstacles
+        self.num_agents, self.n_mice, self.n_obstacles = n, m, k
+        self.obs_radius, self.comm_radius, self.world_size = c.obs_radius, c.comm_radius, c.arena_size
+        self.dt_control = c.control_dt
+        self.cat_max_speed = c.cat_max_speed * c.control_dt
+        self.mouse_max_speed = max(c.mouse_speed, c.mouse_wander_speed) * c.control_dt
+        self.scene_params = SceneParams(n, m, c.arena_size, c.cat_radius, c.mouse_radius, c.cat_max_speed,
+                                        c.cat_response_time, c.control_dt / c.substeps)
+        self.contact_params = ContactParams(
+            k, c.obstacle_max_radius, c.mouse_mass, c.mouse_response_time, c.mouse_max_force,
+            max(c.mouse_speed, c.mouse_wander_speed), c.contact_margin, (c.contact_timeconst, 1.0),
+            c.iterations, 4, c.solver, c.contact_refsafe)
+        self.mj_model = build_contact_model(self.scene_params, self.contact_params)
+        self.impl = resolve_impl(c.impl)
+        self.mjx_model = mjx.put_model(self.mj_model, impl=self.impl)
+        # Contacts per env are bounded by a planar contact graph (<= 3 x discs); Warp sizes its
+        # buffers for all envs at once, so the bound is multiplied by the most envs expected.
+        per_env = 3 * (n + m + k + 4) + 8
+        warp_kw = dict(naconmax=per_env * c.warp_max_envs, njmax=per_env) if self.impl == "warp" else {}
+        self._data0 = mjx.make_data(self.mjx_model, impl=self.impl, **warp_kw)
+        self.radius = np.r_[np.full(n, c.cat_radius), np.full(m, c.mouse_radius)].astype(np.float32)
+        self._z = body_z(self.scene_params)
+        # Band of mouse centres for the evasion's wall logic: contact rests bodies ~margin off a wall.
+        band = c.mouse_radius + c.contact_margin + 0.01
+        self._lo, self._hi = np.float32(band), np.float32(c.arena_size - band)
+        if c.action_mode == "force":
+            self.action_space = gymnasium.spaces.Box(-1.0, 1.0, (2,), np.float32)
+        else:
+            self.action_space = gymnasium.spaces.Box(0.0, 1.0, (1,), np.float32)
+        kf = c.obstacle_features
+        self.obs_dim = 4 + n + 3 * (n - 1) + 4 * m + 4 * kf
+        self.observation_space = gymnasium.spaces.Box(-np.inf, np.inf, (self.obs_dim,), np.float32)
+        self.global_state_size = 4 * n + 5 * m + 1 + 3 * k
+
+    # ------------------------------------------------------------------ API
+    def reset(self, key: jax.Array) -> tuple[CatMouseContactState, object]:
+        """Obstacles (footprint radii uniform in [min, max]), then cats, then mice, at rest, each
+        placed clear of everything placed before it (mice also 2 catch radii from every cat)."""
+        n, m, k, c = self.num_agents, self.n_mice, self.n_obstacles, self.cfg
+        key, k_rho, k_pos, k_h = jax.random.split(key, 4)
+        rho = jax.random.uniform(k_rho, (k,), minval=c.obstacle_min_radius, maxval=c.obstacle_max_radius)
+        pos = _spawn(k_pos, self._clearance(rho), self._bounds(rho), c.arena_size, SPAWN_CANDIDATES)
+        qpos = pos[k:].reshape(-1)
+        state = CatMouseContactState(
+            key, jnp.int32(0), qpos, jnp.zeros_like(qpos), jnp.zeros_like(qpos),
+            jnp.concatenate([pos[:k], rho[:, None]], axis=1),
+            jax.random.uniform(k_h, (m,), maxval=2 * math.pi), jnp.zeros((m,), bool))
+        zero = jnp.zeros((n,), jnp.float32)
+        return state, self._timestep(state, zero, jnp.bool_(False), jnp.int32(0), jnp.int32(0))
+
+    def step(self, state: CatMouseContactState, actions: jax.Array):
+        """One control step with ``actions`` ``[n_cats, 2]`` (force) or ``[n_cats, 1]`` (heading)."""
+        a, n_invalid = sanitize_continuous(self.check_actions(actions), float(self.action_space.low[0]),
+                                           float(self.action_space.high[0]))
+        n, c = self.num_agents, self.cfg
+        key, k_mice = jax.random.split(state.key)
+        pos = state.qpos.reshape(-1, 2)
+        mvel, heading, _ = mice.mouse_velocities(
+            k_mice, pos[n:], state.heading, ~state.caught, pos[:n], self._lo, self._hi,
+            sense_radius=c.mouse_sense_radius, flee_speed=c.mouse_speed, wander_speed=c.mouse_wander_speed,
+            flee_noise=c.mouse_flee_noise, wander_noise=c.mouse_wander_noise)
+        ctrl = jnp.concatenate([self._force(a), mvel.reshape(-1)])
+        qpos, qvel, warm = self._physics(state, ctrl)
+        finite = jnp.isfinite(qpos) & jnp.isfinite(qvel)
+        ok = jnp.all(finite)
+        # Non-finite physics: the step is not committed, the episode ends, and its terminal state
+        # is the previous positions (non-finite ones zeroed) at rest, so observations stay finite.
+        prev = jnp.nan_to_num(state.qpos, nan=0.0, posinf=0.0, neginf=0.0)
+        qpos, qvel = jnp.where(ok, qpos, prev), jnp.where(ok, qvel, 0.0)
+        warm = jnp.where(ok, warm, 0.0)
+        cat_pos, mouse_pos = qpos.reshape(-1, 2)[:n], qpos.reshape(-1, 2)[n:]
+        close = (pairwise_distance(cat_pos, mouse_pos, "euclidean") <= c.catch_radius) & ~state.caught[None]
+        caught = state.caught | jnp.any(close, axis=0)
+        new = state.replace(key=key, t=state.t + 1, qpos=qpos, qvel=qvel, qacc_warmstart=warm,
+                            heading=heading, caught=caught)
+        terminated = jnp.all(caught) | ~ok
+        return new, self._timestep(new, self._get_reward(new, close), terminated, n_invalid,
+                                   jnp.sum(~finite).astype(jnp.int32))
+
+    def global_state(self, state: CatMouseContactState) -> jax.Array:
+        """v0's global state, then the obstacles (x / L, y / L, radius / L) ``[3K]``."""
+        obst = (state.obstacles / self.cfg.arena_size).reshape(-1)
+        return jnp.concatenate([super().global_state(state), obst]).astype(jnp.float32)
+
+    def penetration(self, state: CatMouseContactState) -> dict[str, jax.Array]:
+        """Geometric soundness of ``state`` (metres), from positions alone (any impl).
+
+        Returns ``body [N+M]`` (deepest overlap with another body), ``wall [N+M]`` (depth past a
+        wall plane), ``obstacle [N+M]`` (3-D sphere overlap), each clipped at 0, and
+        ``inside [N+M]`` bool (centre inside an obstacle footprint or outside the arena).
+        """
+        c = self.cfg
+        p = state.qpos.reshape(-1, 2)
+        r = jnp.asarray(self.radius)
+        gap = pairwise_distance(p, p, "euclidean") - (r[:, None] + r[None, :])
+        gap = jnp.where(jnp.eye(p.shape[0], dtype=bool), jnp.inf, gap)
+        wall = jnp.max(jnp.concatenate([r[:, None] - p, p + r[:, None] - c.arena_size], 1), axis=1)
+        xy, rho = state.obstacles[:, :2], state.obstacles[:, 2]
+        h = pairwise_distance(p, xy, "euclidean")                                     # [B, K]
+        dz = obstacle_dz(rho, c.obstacle_max_radius)
+        obst = (r[:, None] + c.obstacle_max_radius) - jnp.sqrt(h * h + dz * dz)
+        inside = jnp.any(h < rho[None], axis=1) | jnp.any((p < 0) | (p > c.arena_size), axis=1)
+        relu = lambda x: jnp.maximum(x, 0.0)  # noqa: E731
+        return {"body": relu(-jnp.min(gap, axis=1)), "wall": relu(wall),
+                "obstacle": relu(jnp.max(obst, axis=1, initial=-jnp.inf)), "inside": inside}
+
+    # ------------------------------------------------------------------ internals
+    def _physics(self, state: CatMouseContactState, ctrl: jax.Array):
+        """``substeps`` x ``mjx.step`` from the state's qpos/qvel/warm start and obstacles."""
+        d = self._data0.replace(qpos=state.qpos, qvel=state.qvel, qacc_warmstart=state.qacc_warmstart,
+                                mocap_pos=self._physics_mocap(state), ctrl=ctrl)
+        d = jax.lax.fori_loop(0, self.cfg.substeps, lambda _, d: mjx.step(self.mjx_model, d), d)
+        return d.qpos, d.qvel, d.qacc_warmstart
+
+    def _physics_mocap(self, state: CatMouseContactState) -> jax.Array:
+        """``[K, 3]`` obstacle sphere centres, m: raised by ``dz`` so the footprint is the radius."""
+        z = self._z + obstacle_dz(state.obstacles[:, 2], self.cfg.obstacle_max_radius)
+        return jnp.concatenate([state.obstacles[:, :2], z[:, None]], axis=1)
+
+    def _get_obs(self, state: CatMouseContactState) -> jax.Array:
+        """v0's observation, then the K nearest obstacles whose footprint reaches within
+        obs_radius: (rel x, rel y, radius) / obs_radius and a seen flag; zeros when not seen."""
+        base = super()._get_obs(state)
+        kf, c = self.cfg.obstacle_features, self.cfg
+        if kf == 0:
+            return base
+        cat = state.qpos.reshape(-1, 2)[: self.num_agents]
+        xy, rho = state.obstacles[:, :2], state.obstacles[:, 2]
+        pad = max(kf - self.n_obstacles, 0)            # fewer obstacles than features: pad unseen
+        xy = jnp.concatenate([xy, jnp.zeros((pad, 2))])
+        rho = jnp.concatenate([rho, jnp.zeros((pad,))])
+        edge = pairwise_distance(cat, xy, "euclidean") - rho[None]                      # [N, K']
+        seen = (edge <= c.obs_radius) & (rho[None] > 0) & (c.obs_radius >= 0)
+        _, idx = jax.lax.top_k(jnp.where(seen, -edge, -jnp.inf), kf)                     # nearest first
+        seen_k = jnp.take_along_axis(seen, idx, axis=1)
+        inv_r = 1.0 / max(c.obs_radius, 1e-6)
+        rel = (xy[idx] - cat[:, None]) * inv_r
+        feat = jnp.concatenate([rel, rho[idx][..., None] * inv_r, jnp.ones_like(rel[..., :1])], -1)
+        feat = feat * seen_k[..., None]
+        return jnp.concatenate([base, feat.reshape(self.num_agents, -1)], -1).astype(jnp.float32)
+
+    def _clearance(self, rho: jax.Array) -> jax.Array:
+        """``[E, E]`` least centre distance at spawn (obstacles, cats, mice), m."""
+        c, n = self.cfg, self.num_agents
+        r = jnp.asarray(self.radius)
+        big = c.obstacle_max_radius
+        # Body-obstacle contact distance in the plane: the sphere of radius R sits dz off it.
+        bo = jnp.sqrt((r[:, None] + big) ** 2 - obstacle_dz(rho, big)[None] ** 2)        # [B, K]
+        bb = r[:, None] + r[None, :]
+        cm = jnp.zeros_like(bb).at[:n, n:].set(2 * c.catch_radius).at[n:, :n].set(2 * c.catch_radius)
+        bb = jnp.maximum(bb + c.contact_margin + SPAWN_GAP, cm)
+        oo = rho[:, None] + rho[None, :] + 2 * (c.cat_radius + c.contact_margin + SPAWN_GAP)  # cats pass
+        bo = bo + c.contact_margin + SPAWN_GAP
+        return jnp.block([[oo, bo.T], [bo, bb]])
+
+    def _bounds(self, rho: jax.Array) -> jax.Array:
+        """``[E]`` least distance of each entity centre from the walls at spawn, m."""
+        c = self.cfg
+        wall_o = rho + 2 * (c.cat_radius + c.contact_margin + SPAWN_GAP)   # a cat fits past it
+        return jnp.concatenate([wall_o, jnp.asarray(self.radius) + c.contact_margin + SPAWN_GAP])
+
+
+def _spawn(key: jax.Array, clearance: jax.Array, bound: jax.Array, arena: float,
+           candidates: int) -> jax.Array:
+    """Place entities one by one, each at the first of ``candidates`` uniform draws in
+    ``[bound, arena - bound]`` keeping ``clearance`` ``[E, E]`` (m) from every entity placed
+    before it; if no draw does (only in arenas near ``check()``'s crowding limit), the draw with
+    the largest worst-case slack. Returns ``[E, 2]`` centres, metres."""
+    e = bound.shape[0]
+    u = jax.random.uniform(key, (e, candidates, 2))
+    cand = bound[:, None, None] + u * (arena - 2 * bound)[:, None, None]          # [E, C, 2]
+
+    def place(placed, i):
+        d = jnp.sqrt(jnp.sum((cand[i][:, None, :] - placed[None]) ** 2, -1))       # [C, E]
+        slack = jnp.where(jnp.arange(e)[None] < i, d - clearance[i][None], jnp.inf)
+        worst = jnp.min(slack, axis=1)                                              # [C]
+        ok = worst >= 0
+        pick = jnp.where(jnp.any(ok), jnp.argmax(ok), jnp.argmax(worst))
+        return placed.at[i].set(cand[i, pick]), None
+
+    placed, _ = jax.lax.scan(place, jnp.zeros((e, 2)), jnp.arange(e))
+    return placed
