@@ -123,6 +123,28 @@ def test_refuses_non_contiguous_seeds_missing_tasks_and_over_budget(tmp_path, ru
     assert not (tmp_path / "subs").exists() or not any((tmp_path / "subs").iterdir())
 
 
+def test_submit_lists_every_problem_at_once(tmp_path, runs, capsys):
+    # The first-time submitter's case of issue 14: over budget, too few seeds, one task of many.
+    write_board(tmp_path / "strict.toml", budget=32, min_seeds=3)
+    argv = ["leaderboard", "submit", str(runs[TASKS[0]]), "--board", str(tmp_path / "strict.toml"),
+            "--out", str(tmp_path / "subs"), *[f"--{k.replace('_', '-')}={v}" for k, v in META.items()]]
+    assert main(argv) == 2
+    err = capsys.readouterr().err
+    assert "3 problem(s) keep these runs off board strict" in err
+    assert "needs at least 3 (train with --seeds 3)" in err
+    assert "more than board strict's budget 32" in err
+    assert "no run directory for board task(s) ['lumberjacks-grid-v0']" in err
+    assert "Traceback" not in err and not (tmp_path / "subs").exists()
+
+
+def test_practice_board_accepts_a_two_seed_run_of_one_task():
+    board = load_board("practice")
+    assert board.task_ids == ("catmouse-continuous-v0",) and board.min_seeds == 2 and not board.pins
+    # The README Quickstart (--steps 300000 -> 147 updates of 64 envs x 32 steps) fits the budget.
+    assert 301_056 <= board.task("catmouse-continuous-v0").env_steps
+    assert board.protocol.episodes_per_seed == 100  # train's default evaluation: no re-evaluation
+
+
 def test_reevaluates_with_the_board_protocol(tmp_path, runs):
     board = write_board(tmp_path / "four.toml", tasks=TASKS[:1], episodes=4)
     before = (runs[TASKS[0]] / "eval.json").read_bytes()

@@ -595,3 +595,36 @@ def test_copies_of_another_entry_are_flagged(tmp_path, board):
     reports = validate.validate_path(tmp_path / "subs", board)
     assert reports[str(first)] == []
     assert_problem(reports[str(copy_dir)], "submission.json", "same returns as 20261214_my-method")
+
+
+def test_params_files_carry_a_digest_checked_on_load(tmp_path, board):
+    from safetensors.numpy import save
+
+    from swarm_bench.leaderboard.params_io import load_params
+
+    folder, sub = make_submission(tmp_path)
+    rel = "params/catmouse-grid-v0/seed_0.safetensors"
+    path = folder / rel
+    data = bytearray(path.read_bytes())
+    data[-3] ^= 0x01  # one bit of the last tensor's bytes
+    path.write_bytes(bytes(data))
+    new_sha = hashlib.sha256(bytes(data)).hexdigest()
+    sub["results"]["catmouse-grid-v0"]["seeds"]["0"]["params"]["sha256"] = new_sha  # sha "fixed" too
+    write(folder, sub)
+    assert_problem(validate_submission(folder, board), rel, "do not match the tensors_sha256")
+    template = _params(0)
+    with pytest.raises(ValueError, match="seed_0.safetensors is corrupt"):
+        load_params(path, template)
+    with pytest.raises(ValueError, match="expected " + "0" * 64):
+        load_params(path, template, sha256="0" * 64)
+    # A file without the embedded digest (the first baseline entries) needs the recorded sha256.
+    old = tmp_path / "old.safetensors"
+    flat = {"actor/params/Dense_0/kernel": template["actor"]["params"]["Dense_0"]["kernel"],
+            "actor/params/Dense_0/bias": template["actor"]["params"]["Dense_0"]["bias"]}
+    old.write_bytes(save(flat, metadata={"format": "swarm-bench-params-v1", "task_id": "t", "algo": "ippo",
+                                         "seed": "0"}))
+    with pytest.raises(ValueError, match="carries no tensors_sha256"):
+        load_params(old, template)
+    back = load_params(old, template, sha256=hashlib.sha256(old.read_bytes()).hexdigest())
+    kernel = back["actor"]["params"]["Dense_0"]["kernel"]
+    np.testing.assert_array_equal(kernel, flat["actor/params/Dense_0/kernel"])

@@ -3,7 +3,12 @@
 A leaderboard parameter file holds one seed's parameter pytree (e.g. the flax params
 dict ``{"actor": {"params": {"Dense_0": {"kernel": ...}}}, "critic": ...}``) as float32
 tensors named by their path joined with ``"/"`` (``"actor/params/Dense_0/kernel"``),
-with string metadata ``{"format": "swarm-bench-params-v1", "task_id", "algo", "seed"}``.
+with string metadata ``{"format": "swarm-bench-params-v1", "task_id", "algo", "seed",
+"tensors_sha256"}``. ``tensors_sha256`` (:func:`tensors_digest`) covers every tensor's name,
+dtype, shape and bytes and is checked by every reader, so a flipped byte in the array data
+is an error naming the file, never a silently different policy. Files written before the
+digest existed (the first baseline entries) are checked against the sha256 their
+``submission.json`` records instead (``load_params(..., sha256=...)``).
 
 Loading needs a template pytree with the expected structure, shapes and dtypes (e.g.
 ``jax.eval_shape`` of the network initialiser); every tensor is checked against it, so
@@ -21,6 +26,8 @@ import numpy as np
 FORMAT = "swarm-bench-params-v1"
 #: Metadata keys a parameter file must carry (besides ``format``).
 METADATA_KEYS = ("task_id", "algo", "seed")
+#: Metadata key of the digest of the tensors.
+DIGEST_KEY = "tensors_sha256"
 
 
 def _path_name(path: tuple[Any, ...]) -> str:
@@ -68,10 +75,20 @@ def flatten_params(params: Any) -> dict[str, np.ndarray]:
     return out
 
 
+def tensors_digest(tensors: dict[str, np.ndarray]) -> str:
+    """SHA-256 hex over every tensor's name, dtype, shape and bytes, in name order."""
+    h = hashlib.sha256()
+    for name in sorted(tensors):
+        a = np.ascontiguousarray(tensors[name])
+        h.update(f"{name}|{a.dtype.str}|{list(a.shape)}|".encode())
+        h.update(a.tobytes())
+    return h.hexdigest()
+
+
 def params_to_bytes(params: Any, metadata: dict[str, Any]) -> bytes:
     """The safetensors bytes of ``params`` with ``metadata`` (``task_id``, ``algo``, ``seed``).
 
-    Metadata values are stored as strings; ``format`` is added.
+    Metadata values are stored as strings; ``format`` and ``tensors_sha256`` are added.
     """
     from safetensors.numpy import save
 
@@ -80,7 +97,9 @@ def params_to_bytes(params: Any, metadata: dict[str, Any]) -> bytes:
         raise ValueError(f"params metadata lacks {missing}; give task_id, algo and seed")
     meta = {str(k): str(v) for k, v in metadata.items()}
     meta["format"] = FORMAT
-    return save(flatten_params(params), metadata=meta)
+    tensors = flatten_params(params)
+    meta[DIGEST_KEY] = tensors_digest(tensors)
+    return save(tensors, metadata=meta)
 
 
 def save_params(path: str | os.PathLike, params: Any, metadata: dict[str, Any]) -> str:
@@ -95,7 +114,8 @@ def save_params(path: str | os.PathLike, params: Any, metadata: dict[str, Any]) 
 def read_params_bytes(data: bytes, what: str = "params file") -> tuple[dict[str, np.ndarray], dict[str, str]]:
     """Parse safetensors bytes into ``({name: array}, metadata)``; ``ValueError`` if corrupt.
 
-    Uses ``safetensors.numpy`` only (no pickle, no code execution).
+    Uses ``safetensors.numpy`` only (no pickle, no code execution). When the metadata
+    carries ``tensors_sha256`` the tensors must match it.
     """
     from safetensors import SafetensorError
     from safetensors.numpy import load
@@ -105,6 +125,9 @@ def read_params_bytes(data: bytes, what: str = "params file") -> tuple[dict[str,
     except (SafetensorError, ValueError, OSError) as exc:
         raise ValueError(f"{what} is not a valid safetensors file ({exc})") from None
     meta = safetensors_metadata(data, what)
+    if DIGEST_KEY in meta and tensors_digest(tensors) != meta[DIGEST_KEY]:
+        raise ValueError(f"{what} is corrupt: its tensors do not match the {DIGEST_KEY} digest in its "
+                         "metadata; restore the file or write it again with save_params")
     return tensors, meta
 
 
@@ -127,13 +150,16 @@ def safetensors_metadata(data: bytes, what: str = "params file") -> dict[str, st
     return dict(meta)
 
 
-def load_params(path: str | os.PathLike, template: Any) -> Any:
+def load_params(path: str | os.PathLike, template: Any, sha256: str | None = None) -> Any:
     """Load a parameter file into the structure of ``template``.
 
     Args:
         path: a file written by :func:`save_params`.
         template: pytree with the expected structure; leaves are arrays or
             ``jax.ShapeDtypeStruct`` (e.g. from ``jax.eval_shape``).
+        sha256: the file's expected sha256 (hex; e.g. from submission.json), checked
+            when given. A file with neither an embedded ``tensors_sha256`` nor an
+            expected ``sha256`` is refused: nothing could tell a corrupt one.
 
     Returns:
         a pytree like ``template`` whose leaves are float32 NumPy arrays.
@@ -146,7 +172,13 @@ def load_params(path: str | os.PathLike, template: Any) -> Any:
     with open(path, "rb") as fh:
         data = fh.read()
     what = os.fspath(path)
+    if sha256 is not None and hashlib.sha256(data).hexdigest() != sha256:
+        raise ValueError(f"{what}: sha256 is {hashlib.sha256(data).hexdigest()}, expected {sha256}; the file "
+                         "is corrupt or was replaced: restore it")
     tensors, meta = read_params_bytes(data, what)
+    if sha256 is None and DIGEST_KEY not in meta:
+        raise ValueError(f"{what} carries no {DIGEST_KEY} digest; load it with the sha256 its "
+                         "submission.json records (load_params(..., sha256=...)) or write it again")
     if meta.get("format") != FORMAT:
         raise ValueError(f"{what}: metadata format is {meta.get('format')!r}, not {FORMAT!r}")
     leaves, treedef = jax.tree_util.tree_flatten_with_path(template)

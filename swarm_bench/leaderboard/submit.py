@@ -131,31 +131,12 @@ def _task_result(run_dir: Path, board: Board, with_params: bool, staged: Path,
 
     run_cfg = read_run_config(run_dir)
     task, algo = run_cfg["task_id"], run_cfg["algo"]
-    if task not in board.task_ids:
-        raise ValueError(f"{run_dir} trained task {task}, which is not on board {board.name} "
-                         f"({', '.join(board.task_ids)})")
     bt = board.task(task)
-    if run_cfg["task_config_hash"] != bt.config_hash:
-        raise ValueError(f"{run_dir} trained {task} with config hash {run_cfg['task_config_hash']} (task "
-                         f"overrides {run_cfg.get('task_overrides')}), board {board.name} requires "
-                         f"{bt.config_hash}: train the task with its default parameters")
     seeds = [int(s) for s in run_cfg["seeds"]]
-    if seeds != list(range(len(seeds))):
-        raise ValueError(f"{run_dir} has seeds {seeds}; a submission reports exactly seeds 0..N-1 of one run "
-                         "(train with --seed 0 --seeds N); results are never renumbered or selected")
-    if len(seeds) < board.min_seeds:
-        raise ValueError(f"{run_dir} has {len(seeds)} seed(s); board {board.name} needs at least "
-                         f"{board.min_seeds}")
     env, _, params_by_seed, step = load_policy(run_dir)
-    planned = int(run_cfg["num_updates"]) * int(run_cfg["steps_per_update"])
-    if step < planned:
-        raise ValueError(f"{run_dir} is not finished ({step} of {planned} env steps per seed); finish it "
-                         "with "
-                         f"'swarm-bench train --resume {run_dir}'")
-    if step > bt.env_steps:
-        raise ValueError(f"{run_dir} trained {step} env steps per seed, more than board {board.name}'s "
-                         "budget "
-                         f"{bt.env_steps} for {task}")
+    if step != int(run_cfg["num_updates"]) * int(run_cfg["steps_per_update"]):
+        raise ValueError(f"{run_dir} changed while it was being read (its checkpoint is at {step} env steps "
+                         "per seed); wait for the run to finish and submit again")
     proto = board.protocol
     returns = _eval_json_returns(run_dir, task, algo, seeds, step, board, bt.config_hash)
     if returns is None:
@@ -186,6 +167,75 @@ def _task_result(run_dir: Path, board: Board, with_params: bool, staged: Path,
         "seeds": entries,
     }
     return task, result, run_cfg
+
+
+def _run_problems(run_dir: Path, board: Board) -> tuple[str | None, int | None, list[str]]:
+    """``(task, number of seeds, problems)`` of one run directory, without loading its weights."""
+    from swarm_bench.baselines.checkpoint import list_checkpoints
+    from swarm_bench.baselines.run import read_run_config
+
+    try:
+        run_cfg = read_run_config(run_dir)
+    except ValueError as exc:
+        return None, None, [str(exc)]
+    task, out = run_cfg["task_id"], []
+    seeds = [int(s) for s in run_cfg["seeds"]]
+    if seeds != list(range(len(seeds))):
+        out.append(f"{run_dir} has seeds {seeds}; a submission reports exactly seeds 0..N-1 of one run "
+                   "(train with --seed 0 --seeds N); results are never renumbered or selected")
+    if len(seeds) < board.min_seeds:
+        out.append(f"{run_dir} has {len(seeds)} seed(s); board {board.name} needs at least {board.min_seeds} "
+                   f"(train with --seeds {board.min_seeds})")
+    if task not in board.task_ids:
+        out.append(f"{run_dir} trained task {task}, which is not on board {board.name} "
+                   f"({', '.join(board.task_ids)})")
+        return None, len(seeds), out
+    bt = board.task(task)
+    if run_cfg["task_config_hash"] != bt.config_hash:
+        out.append(f"{run_dir} trained {task} with config hash {run_cfg['task_config_hash']} (task "
+                   f"overrides {run_cfg.get('task_overrides')}), board {board.name} requires "
+                   f"{bt.config_hash}: train the task with its default parameters")
+    planned = int(run_cfg["num_updates"]) * int(run_cfg["steps_per_update"])
+    if planned > bt.env_steps:
+        per = int(run_cfg["steps_per_update"])
+        out.append(f"{run_dir} trains {planned} env steps per seed, more than board {board.name}'s budget "
+                   f"{bt.env_steps} for {task}: train with --steps {bt.env_steps // per * per} (a multiple "
+                   f"of its {per} env steps per update)")
+    ckpts = list_checkpoints(Path(run_dir) / "checkpoints")
+    done = int(ckpts[-1].stem.split("_")[1]) if ckpts else 0
+    if done < int(run_cfg["num_updates"]):
+        out.append(f"{run_dir} is not finished (update {done} of {run_cfg['num_updates']}); finish it with "
+                   f"'swarm-bench train --resume {run_dir}'")
+    return task, len(seeds), out
+
+
+def submission_problems(run_dirs: list[str | os.PathLike], board: Board) -> list[str]:
+    """Every problem that keeps ``run_dirs`` (one per board task) off ``board``, all at once.
+
+    Checks each run (config.json, task, config hash, seeds 0..N-1, at least
+    ``board.min_seeds``, budget, finished) and the set (one run per task, every task,
+    equal seed counts) from the files alone: no weights are loaded. Empty when the runs
+    can be submitted.
+    """
+    if not run_dirs:
+        return ["give one run directory per board task"]
+    problems, tasks, n_seeds = [], [], {}
+    for rd in run_dirs:
+        task, n, found = _run_problems(Path(rd), board)
+        problems += found
+        if task is not None:
+            if task in tasks:
+                problems.append(f"two run directories train {task}; give exactly one per board task")
+            tasks.append(task)
+            n_seeds[task] = n
+    missing = [t for t in board.task_ids if t not in tasks]
+    if missing:
+        problems.append(f"no run directory for board task(s) {missing}; board {board.name} needs one run "
+                        f"per task ({', '.join(board.task_ids)})")
+    if len(set(n_seeds.values())) > 1:
+        problems.append(f"runs have different numbers of seeds {n_seeds}; train the same seeds 0..N-1 for "
+                        "every task")
+    return problems
 
 
 def _joined(values: list[str], sep: str) -> str:
@@ -254,8 +304,10 @@ def write_submission(run_dirs: list[str | os.PathLike], board: Board, *, name: s
     if (folder.exists() or folder.is_symlink()) and not force:
         raise ValueError(f"{folder} already exists; choose another --slug/--date or pass --force to "
                          "replace it")
-    if not run_dirs:
-        raise ValueError("give one run directory per board task")
+    problems = submission_problems(run_dirs, board)
+    if problems:
+        raise ValueError(f"{len(problems)} problem(s) keep these runs off board {board.name}:\n  - "
+                         + "\n  - ".join(problems))
     parent.mkdir(parents=True, exist_ok=True)
     work = Path(tempfile.mkdtemp(dir=parent, prefix=f".{folder.name}.tmp-"))
     try:
@@ -265,18 +317,9 @@ def write_submission(run_dirs: list[str | os.PathLike], board: Board, *, name: s
         run_cfgs, tasks = [], []
         for rd in run_dirs:
             task, result, run_cfg = _task_result(Path(rd), board, with_params, staged, batch_size, log)
-            if task in results:
-                raise ValueError(f"two run directories train {task}; give exactly one per board task")
             results[task] = result
             tasks.append(task)
             run_cfgs.append(run_cfg)
-        missing = [t for t in board.task_ids if t not in results]
-        if missing:
-            raise ValueError(f"no run directory for board task(s) {missing}; give one per board task")
-        n = {t: len(r["seeds"]) for t, r in results.items()}
-        if len(set(n.values())) > 1:
-            raise ValueError(f"runs have different numbers of seeds {n}; train the same seeds 0..N-1 for "
-                             "every task")
         sb_versions = [str(c.get("versions", {}).get("swarm_bench", __version__)) for c in run_cfgs]
         if len(set(sb_versions)) > 1:
             raise ValueError(f"runs were made with different swarm-bench versions {sorted(set(sb_versions))}")

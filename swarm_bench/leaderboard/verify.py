@@ -102,7 +102,7 @@ def _load_seed_params(root: Path, task: dict[str, Any], setup) -> dict[int, Any]
     from swarm_bench.leaderboard.params_io import load_params
 
     template = jax.eval_shape(setup.policy.init, jax.random.key(0))
-    return {int(s): load_params(root / entry["params"]["file"], template)
+    return {int(s): load_params(root / entry["params"]["file"], template, sha256=entry["params"]["sha256"])
             for s, entry in sorted(task["seeds"].items(), key=lambda kv: int(kv[0]))}
 
 
