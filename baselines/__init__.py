@@ -5,7 +5,11 @@ and critic read (:mod:`.policy`). Defaults per algorithm live in ``configs/*.tom
 
     swarm-bench train catmouse-grid --algo ippo --seeds 4 --steps 300000
 
-:func:`load_policy` reopens a run directory for evaluation (``swarm-bench eval``).
+:func:`load_policy` reopens a run directory as a callable policy (:mod:`.inference`)::
+
+    policy = swarm_bench.baselines.load_policy("runs/my-run")
+    actions = policy(ts.obs, key)      # [n_agents, obs_dim] -> [n_agents, ...]
+
 Submodules are imported lazily so ``import swarm_bench.baselines`` stays cheap.
 """
 
@@ -18,8 +22,13 @@ __all__ = ["load_policy", "ALGORITHMS"]
 ALGORITHMS = ("ppo", "ippo", "ippo-belief", "mappo")
 
 
-def load_policy(run_dir: Any):
-    """``(env, act_fn, params_by_seed, step)`` of a run directory; see :func:`.run.load_policy`."""
-    from swarm_bench.baselines.run import load_policy as _load
+def load_policy(run_dir: Any, seed: int | None = None):
+    """The trained :class:`~.inference.Policy` of ``run_dir`` for ``seed`` (default: first).
 
-    return _load(run_dir)
+    ``policy(obs [n_agents, obs_dim], key) -> actions [n_agents, ...]``; ``policy.env`` is
+    the run's task. It also unpacks as ``env, act_fn, params_by_seed, step``. See
+    :mod:`.inference` for the shapes.
+    """
+    from swarm_bench.baselines.inference import load_policy as _load
+
+    return _load(run_dir, seed)

@@ -216,15 +216,14 @@ def seed_slice(tree: Any, i: int) -> Any:
     return jax.tree.map(lambda x: x[i], tree)
 
 
-def load_policy(run_dir: str | os.PathLike):
-    """Load the latest checkpoint of a run for evaluation.
+def load_run(run_dir: str | os.PathLike) -> tuple[Any, Setup, dict[int, Any], int]:
+    """``(env, setup, params_by_seed, step)`` of a run's latest checkpoint.
 
-    Returns ``(env, act_fn, params_by_seed, step)``: the task env (belief-wrapped when
-    the run used ``ippo-belief``, not auto-reset), the deterministic policy
-    ``act_fn(params, obs [n_agents, obs_dim], global_state, key) -> actions``,
-    ``{seed: params}`` and the env steps per seed the checkpoint was trained for.
-    Raises ``ValueError`` for a missing/corrupt checkpoint, one of another run
-    (:func:`check_checkpoint`) or a changed task config.
+    ``env`` is the task env (belief-wrapped when the run used ``ippo-belief``, not
+    auto-reset), ``setup`` the training :class:`Setup` (its ``policy`` is the
+    actor-critic), ``{seed: params}`` and the env steps per seed the checkpoint was
+    trained for. Raises ``ValueError`` for a missing/corrupt checkpoint, one of another
+    run (:func:`check_checkpoint`) or a changed task config.
     """
     run_cfg = read_run_config(run_dir)
     env, setup = build_from_config(run_cfg)
@@ -232,6 +231,18 @@ def load_policy(run_dir: str | os.PathLike):
     state, meta, path = load_latest(Path(run_dir) / "checkpoints", state_template(setup, seeds))
     check_checkpoint(meta, run_cfg, path)
     params = {s: seed_slice(state.params, i) for i, s in enumerate(seeds)}
+    return env, setup, params, step
+
+
+def load_policy(run_dir: str | os.PathLike):
+    """Load the latest checkpoint of a run for evaluation.
+
+    Returns ``(env, act_fn, params_by_seed, step)``: as :func:`load_run`, with the
+    deterministic policy ``act_fn(params, obs [n_agents, obs_dim], global_state, key) ->
+    actions`` in place of the setup. The public form is
+    :func:`swarm_bench.baselines.load_policy` (a callable :class:`~.inference.Policy`).
+    """
+    env, setup, params, step = load_run(run_dir)
     step = int(meta["update"]) * setup.steps_per_update
     return env, make_act_fn(setup), params, step
 

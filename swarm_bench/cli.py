@@ -1,4 +1,4 @@
-"""The ``swarm-bench`` command line: ``list``, ``bench``, ``train``, ``eval``.
+"""The ``swarm-bench`` command line: ``list``, ``bench``, ``train``, ``eval``, ``render``.
 
 Sub-commands live in their own modules, each exposing ``add_arguments(parser)`` and
 ``run(args) -> int``; they are imported only when used so ``swarm-bench list`` starts
@@ -17,6 +17,7 @@ _COMMANDS = {
     "bench": ("swarm_bench.bench", "measure env-steps/s of a task per batch size"),
     "train": ("swarm_bench.train_cli", "train a baseline on a task"),
     "eval": ("swarm_bench.eval_cli", "evaluate a run directory or a scripted policy"),
+    "render": ("swarm_bench.render_cli", "write a video, GIF or PNG strip of a trained or scripted policy"),
     "leaderboard": ("swarm_bench.leaderboard.cli", "validate, submit, verify and build leaderboard entries"),
 }
 

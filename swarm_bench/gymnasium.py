@@ -49,9 +49,11 @@ from gymnasium.vector.utils import batch_space
 _ENTRY = "swarm_bench.gymnasium:SwarmGymEnv"
 _VECTOR_ENTRY = "swarm_bench.gymnasium:SwarmVectorEnv"
 
-#: Side of the character/pixel canvas used to draw continuous arenas.
+#: Side of the character canvas used to draw continuous arenas as text.
 _CONT_CELLS = 24
-RENDER_MODES = ["ansi", "rgb_array"]
+#: ``rgb_array`` frames come from :func:`swarm_bench.rendering.render` (MuJoCo for the
+#: continuous arena, Pillow for grids); ``human`` opens a window (a display is required).
+RENDER_MODES = ["ansi", "rgb_array", "human"]
 
 
 def register_all() -> None:
@@ -114,15 +116,18 @@ class SwarmGymEnv(gymnasium.Env):
 
     Args:
         task_id: registered task id (``"catmouse-grid-v0"``).
-        render_mode: ``None``, ``"ansi"`` (text grid) or ``"rgb_array"`` (uint8 image).
+        render_mode: ``None``, ``"ansi"`` (text grid), ``"rgb_array"`` (``[H, W, 3]`` uint8
+            frame of :func:`swarm_bench.rendering.render`) or ``"human"`` (a window, drawn
+            on every reset and step; needs a display).
         **overrides: task parameters, validated like ``swarm_bench.make``.
     """
 
-    metadata = {"render_modes": RENDER_MODES, "render_fps": 4}
+    metadata = {"render_modes": RENDER_MODES, "render_fps": 10}
 
     def __init__(self, task_id: str, render_mode: str | None = None, **overrides: Any):
         check_render_mode(render_mode, RENDER_MODES)
         self.render_mode = render_mode
+        self._window = None
         self._c = compiled(task_id, overrides)
         self.env = self._c.env
         self.task_id = self.env.task_id
@@ -139,6 +144,8 @@ class SwarmGymEnv(gymnasium.Env):
         self._state, ts, gs = self._c.reset(draw_seeds(self.np_random))
         ts, gs = device_get((ts, gs))
         self._done = False
+        if self.render_mode == "human":
+            self.render()
         return np.array(gs, np.float32), self._info(ts)
 
     def step(self, action):
@@ -153,6 +160,8 @@ class SwarmGymEnv(gymnasium.Env):
         terminated, truncated = bool(ts.terminated), bool(ts.truncated)
         self._done = terminated or truncated
         reward = float(np.sum(ts.reward))
+        if self.render_mode == "human":
+            self.render()
         return np.array(gs, np.float32), reward, terminated, truncated, self._info(ts)
 
     def _info(self, ts) -> dict[str, Any]:
@@ -161,14 +170,19 @@ class SwarmGymEnv(gymnasium.Env):
         return info
 
     def render(self):
-        """The current state as text (``"ansi"``) or an RGB image (``"rgb_array"``)."""
+        """The current state as text (``"ansi"``), an RGB image (``"rgb_array"``) or drawn in
+        the window (``"human"``, returns None)."""
         if self.render_mode is None or self._state is None:
+            return None
+        if self.render_mode == "human":
+            self._window = show_human(self._window, self.env, self._state)
             return None
         return render_state(self._c, self._state, self.render_mode)
 
     def close(self):
-        """Nothing to release (the compiled functions are shared and cached)."""
+        """Close the window, if any (the compiled functions are shared and cached)."""
         self._state = None
+        self._window = close_human(self._window)
 
 
 # ------------------------------------------------------------------------ vector env
@@ -335,9 +349,30 @@ def draw_seeds(rng: np.random.Generator) -> np.ndarray:
 
 
 def check_render_mode(mode: str | None, allowed: list[str]) -> None:
-    """Raise ``ValueError`` unless ``mode`` is ``None`` or one of ``allowed``."""
+    """Raise ``ValueError`` unless ``mode`` is ``None`` or one of ``allowed`` (and, for
+    ``"human"``, a display is present)."""
     if mode is not None and mode not in allowed:
         raise ValueError(f"render_mode={mode!r} is not supported; use None or one of {allowed}")
+    if mode == "human":
+        from swarm_bench.rendering.human import check_display
+
+        check_display()
+
+
+def show_human(window, env, state):
+    """Draw ``state`` in ``window`` (a :class:`swarm_bench.rendering.human.Window`, opened
+    when ``None``); returns the window."""
+    from swarm_bench.rendering.human import Window
+
+    window = window or Window(env)
+    window.show(state)
+    return window
+
+
+def close_human(window) -> None:
+    """Close ``window`` if there is one; returns ``None`` (the adapters' new window)."""
+    if window is not None:
+        window.close()
 
 
 def _space_text(env) -> str:
@@ -430,17 +465,20 @@ def _cells(env, pos: np.ndarray) -> tuple[int, np.ndarray]:
 
 
 def render_state(c: Compiled, state, mode: str):
-    """Draw ``state`` from the task's ``locality_view``: text or ``[H, W, 3]`` uint8."""
+    """Draw ``state``: text from the task's ``locality_view`` (``"ansi"``) or the
+    ``[H, W, 3]`` uint8 frame of :func:`swarm_bench.rendering.render` (``"rgb_array"``)."""
     env = c.env
     if c.view is None:
         raise ValueError(f"{env.task_id}: the task has no locality_view(); it cannot be rendered")
+    if mode == "rgb_array":
+        from swarm_bench.rendering import render
+
+        return render(env, state)[0]
     view, t = device_get((c.view(state), state.t))
     side, agents = _cells(env, np.asarray(view.agent_pos, np.float64))
     _, targets = _cells(env, np.asarray(view.target_pos, np.float64))
     targets = targets[np.asarray(view.target_active, bool)]
-    if mode == "ansi":
-        return _ansi(env, side, agents, targets, int(t))
-    return _rgb(side, agents, targets)
+    return _ansi(env, side, agents, targets, int(t))
 
 
 def _ansi(env, side: int, agents: np.ndarray, targets: np.ndarray, t: int) -> str:
@@ -456,15 +494,3 @@ def _ansi(env, side: int, agents: np.ndarray, targets: np.ndarray, t: int) -> st
     lines = [f"{env.task_id} t={t}"] + [" ".join(row) for row in grid]
     lines.append("digits: agents, *: target, @: agent on a target, #: several agents")
     return "\n".join(lines) + "\n"
-
-
-def _rgb(side: int, agents: np.ndarray, targets: np.ndarray) -> np.ndarray:
-    px = max(4, 256 // side)
-    img = np.full((side * px, side * px, 3), 255, np.uint8)
-    img[::px, :, :] = 220  # grid lines
-    img[:, ::px, :] = 220
-    m = px // 4
-    for (r, c), colour, inset in [*((p, (40, 160, 40), 1) for p in targets),
-                                  *((p, (200, 40, 40), m) for p in agents)]:
-        img[r * px + inset:(r + 1) * px - inset, c * px + inset:(c + 1) * px - inset] = colour
-    return img

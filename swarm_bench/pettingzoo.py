@@ -37,18 +37,21 @@ from swarm_bench.gymnasium import (
     RENDER_MODES,
     check_agent_values,
     check_render_mode,
+    close_human,
     compiled,
     device_get,
     draw_seeds,
     global_state_space,
     render_state,
+    show_human,
 )
 
 
 def parallel_env(task_id: str, render_mode: str | None = None, **overrides: Any) -> SwarmParallelEnv:
     """A PettingZoo ``ParallelEnv`` for ``task_id`` with validated task ``overrides``.
 
-    ``render_mode``: ``None``, ``"ansi"`` (text) or ``"rgb_array"`` (``[H, W, 3]`` uint8).
+    ``render_mode``: ``None``, ``"ansi"`` (text), ``"rgb_array"`` (``[H, W, 3]`` uint8, see
+    :func:`swarm_bench.rendering.render`) or ``"human"`` (a window; needs a display).
     """
     return SwarmParallelEnv(task_id, render_mode=render_mode, **overrides)
 
@@ -56,12 +59,13 @@ def parallel_env(task_id: str, render_mode: str | None = None, **overrides: Any)
 class SwarmParallelEnv(ParallelEnv):
     """PettingZoo view of one swarm-bench task (see the module docstring)."""
 
-    metadata = {"render_modes": RENDER_MODES, "render_fps": 4, "is_parallelizable": True,
+    metadata = {"render_modes": RENDER_MODES, "render_fps": 10, "is_parallelizable": True,
                 "name": "swarm_bench"}
 
     def __init__(self, task_id: str, render_mode: str | None = None, **overrides: Any):
         check_render_mode(render_mode, RENDER_MODES)
         self.render_mode = render_mode
+        self._window = None
         self._c = compiled(task_id, overrides)
         env = self._c.env
         self.env = env
@@ -119,6 +123,8 @@ class SwarmParallelEnv(ParallelEnv):
         self.agents = list(self.possible_agents)
         self._global = gs
         obs, infos = self._split(ts)
+        if self.render_mode == "human":
+            self.render()
         return obs, infos
 
     def step(self, actions: dict[str, Any]):
@@ -144,6 +150,8 @@ class SwarmParallelEnv(ParallelEnv):
         truncations = dict.fromkeys(agents, trunc)
         if term or trunc:
             self.agents = []
+        if self.render_mode == "human":
+            self.render()
         return obs, rewards, terminations, truncations, infos
 
     def _stack(self, actions: dict[str, Any]) -> np.ndarray:
@@ -192,13 +200,19 @@ class SwarmParallelEnv(ParallelEnv):
         return np.array(self._global, np.float32)
 
     def render(self):
-        """Text (``"ansi"``) or ``[H, W, 3]`` uint8 (``"rgb_array"``); None without a mode."""
+        """Text (``"ansi"``), ``[H, W, 3]`` uint8 (``"rgb_array"``, the frame of
+        :func:`swarm_bench.rendering.render`) or a window (``"human"``, returns None);
+        None without a mode."""
         if self.render_mode is None or self._state is None:
+            return None
+        if self.render_mode == "human":
+            self._window = show_human(self._window, self.env, self._state)
             return None
         return render_state(self._c, self._state, self.render_mode)
 
     def close(self):
-        """Nothing to release (compiled functions are shared and cached)."""
+        """Close the window, if any (compiled functions are shared and cached)."""
+        self._window = close_human(self._window)
 
     def __str__(self) -> str:
         return f"SwarmParallelEnv({self.task_id})"

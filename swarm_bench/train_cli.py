@@ -3,7 +3,7 @@
 ::
 
     swarm-bench train TASK [key=value ...] [--algo ippo] [--seeds N] [--steps S] [--out DIR]
-                      [--eval-every K] [--eval-episodes E]
+                      [--eval-every K] [--eval-episodes E] [--video]
     swarm-bench train --resume DIR
 
 ``key=value`` overrides (written right after TASK) go to the task config when the key is a task parameter
@@ -27,6 +27,8 @@ from typing import Any
 DEFAULT_STEPS_ACCEL = 30_000_000
 DEFAULT_STEPS_CPU = 1_000_000
 ALGOS = ("ppo", "ippo", "ippo-belief", "mappo")
+#: File ``--video`` writes into the run directory.
+VIDEO_NAME = "rollout.mp4"
 
 
 def add_arguments(p: argparse.ArgumentParser) -> None:
@@ -49,6 +51,9 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--eval-episodes", type=int, default=100,
                    help="deterministic evaluation episodes per seed (default 100; 0 disables)")
     p.add_argument("--no-progress", action="store_true", help="no progress bar (log lines only)")
+    p.add_argument("--video", action="store_true",
+                   help=f"after training, write one episode of the final policy to RUN_DIR/{VIDEO_NAME} "
+                        "(needs pip install 'swarm-bench[render]')")
     g = p.add_argument_group("devices and hosts (data parallel; see docs/usage.md)")
     g.add_argument("--devices", type=int, default=None,
                    help="spread the run over the first N devices (default: all devices of all hosts)")
@@ -188,4 +193,26 @@ def run(args: argparse.Namespace) -> int:
               f"{run_cfg['device']} -> {run_dir}")
         start_run(run_dir, run_cfg, env, setup, progress=progress)
     print(f"done: {run_dir}")
+    if args.video:
+        write_run_video(run_dir)
     return 0
+
+
+def write_run_video(run_dir: Path) -> Path:
+    """One episode of ``run_dir``'s final policy (first seed) as ``run_dir/rollout.mp4``."""
+    from swarm_bench.baselines import load_policy
+    from swarm_bench.baselines.parallel import is_writer
+    from swarm_bench.render_cli import render_episodes
+    from swarm_bench.rendering.deps import MissingRenderDependency
+    from swarm_bench.rendering.gl import NoGLBackend
+
+    out = run_dir / VIDEO_NAME
+    if not is_writer():  # several hosts: process 0 writes run files
+        return out
+    policy = load_policy(run_dir)
+    try:
+        info = render_episodes(policy.env, policy.act_fn, policy.params, str(out))
+    except (MissingRenderDependency, NoGLBackend) as exc:
+        raise ValueError(f"training finished ({run_dir} is complete) but --video failed: {exc}") from None
+    print(f"video: {out} ({info['frames']} frames, seed {policy.seed})")
+    return out

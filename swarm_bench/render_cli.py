@@ -1,0 +1,112 @@
+"""``swarm-bench render``: a video, GIF or PNG strip of a trained or scripted policy.
+
+::
+
+    swarm-bench render RUN_DIR [--policy trained|random|greedy] --out episode.mp4
+    swarm-bench render TASK [key=value ...] [--policy greedy|random] --out episode.gif
+                       [--episodes K] [--agent I] [--size PX] [--fps F] [--seed S]
+
+A run directory defaults to its trained policy (``--run-seed`` picks the training seed);
+a task id defaults to the greedy chase. ``--agent I`` draws agent I's belief beside the
+truth (belief runs, or a task with ``--belief``). The format follows ``--out``'s
+extension (see :mod:`swarm_bench.rendering.video`).
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import time
+
+_POLICIES = ("trained", "random", "greedy")
+
+
+def add_arguments(p: argparse.ArgumentParser) -> None:
+    """Options of ``swarm-bench render``."""
+    p.add_argument("target", metavar="RUN_DIR|TASK",
+                   help="a run directory of 'swarm-bench train' or a task id")
+    p.add_argument("overrides", nargs="*", metavar="key=value", help="task overrides (TASK only)")
+    p.add_argument("--out", required=True, help="output file: .mp4, .gif or .png (a strip of frames)")
+    p.add_argument("--policy", default=None, choices=_POLICIES,
+                   help="trained (default for RUN_DIR), greedy (default for TASK) or random")
+    p.add_argument("--episodes", type=int, default=1, help="episodes, one after another (default 1)")
+    p.add_argument("--agent", type=int, default=None,
+                   help="draw this agent's belief beside the truth (belief runs or --belief)")
+    p.add_argument("--belief", action="store_true", help="TASK only: wrap the task with beliefs")
+    p.add_argument("--run-seed", type=int, default=None,
+                   help="RUN_DIR: which training seed acts (default: first)")
+    p.add_argument("--seed", type=int, default=0, help="seed of the episodes' initial states (default 0)")
+    p.add_argument("--size", type=int, default=480, help="board side in pixels (default 480)")
+    p.add_argument("--fps", type=float, default=10.0, help="frames per second (default 10)")
+    p.add_argument("--max-steps", type=int, default=None, help="cut each episode after this many steps")
+
+
+def policy_for(args: argparse.Namespace):
+    """``(env, act_fn, params)`` of the target and policy named on the command line."""
+    import swarm_bench
+    from swarm_bench.policies import make_policy
+
+    if os.path.isdir(args.target):
+        if args.overrides or args.belief:
+            raise ValueError("a run directory fixes its task: drop the key=value overrides and --belief")
+        from swarm_bench.baselines import load_policy
+
+        policy = load_policy(args.target, seed=args.run_seed)
+        if (args.policy or "trained") == "trained":
+            return policy.env, policy.act_fn, policy.params
+        return policy.env, make_policy(args.policy, policy.env), None
+    if args.policy == "trained":
+        raise ValueError(f"--policy trained needs a run directory; {args.target!r} is not one "
+                         "(use --policy greedy or random with a task id)")
+    if args.run_seed is not None:
+        raise ValueError("--run-seed picks a training seed of a run directory; a task id has none")
+    from swarm_bench.core.config import parse_cli_overrides
+
+    env = swarm_bench.make(args.target, belief=args.belief, **parse_cli_overrides(args.overrides))
+    return env, make_policy(args.policy or "greedy", env), None
+
+
+def render_episodes(env, act_fn, params, out: str, episodes: int = 1, seed: int = 0, agent: int | None = None,
+                    size: int = 480, fps: float = 10.0, max_steps: int | None = None) -> dict:
+    """Roll out ``episodes`` episodes, render and write them to ``out``; returns timings.
+
+    Shared by ``swarm-bench render`` and ``swarm-bench train --video``. The dict holds
+    ``frames``, ``rollout_s``, ``render_s`` and ``write_s`` (wall-clock seconds).
+    """
+    import jax
+
+    from swarm_bench.rendering import render, rollout, write_video
+    from swarm_bench.rendering.video import check_path
+
+    check_path(out)  # before minutes of work
+    t0 = time.perf_counter()
+    traj = rollout(env, act_fn, params, jax.random.key(seed), episodes=episodes, max_steps=max_steps)
+    t1 = time.perf_counter()
+    frames = render(env, traj.states, rewards=traj.rewards, agent=agent, size=size)
+    t2 = time.perf_counter()
+    write_video(out, frames, fps=fps)
+    return {"frames": len(frames), "rollout_s": t1 - t0, "render_s": t2 - t1,
+            "write_s": time.perf_counter() - t2, "lengths": traj.lengths}
+
+
+def run(args: argparse.Namespace) -> int:
+    """Write the requested video and print what was written."""
+    from swarm_bench.rendering.deps import MissingRenderDependency
+    from swarm_bench.rendering.gl import NoGLBackend
+
+    if args.episodes < 1:
+        raise ValueError(f"--episodes must be >= 1, got {args.episodes}")
+    if args.size < 32:
+        raise ValueError(f"--size must be >= 32 pixels, got {args.size}")
+    if args.max_steps is not None and args.max_steps < 1:
+        raise ValueError(f"--max-steps must be >= 1, got {args.max_steps}")
+    env, act_fn, params = policy_for(args)
+    try:
+        info = render_episodes(env, act_fn, params, args.out, args.episodes, args.seed, args.agent,
+                               args.size, args.fps, args.max_steps)
+    except (MissingRenderDependency, NoGLBackend) as exc:  # environment problems: one line, the fix
+        raise ValueError(str(exc)) from None
+    print(f"wrote {args.out}: {info['frames']} frames of {env.task_id} (episode lengths {info['lengths']}); "
+          f"rollout {info['rollout_s']:.1f} s, render {info['render_s']:.1f} s, "
+          f"write {info['write_s']:.1f} s")
+    return 0

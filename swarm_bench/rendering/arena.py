@@ -1,0 +1,156 @@
+"""catmouse-continuous drawn by MuJoCo itself: the task's composed scene, seen from its top camera.
+
+Per frame the trajectory's ``qpos`` is copied into an ``MjData`` of a private copy of
+``env.mj_model``, MuJoCo builds the scene, and the overlays are appended to that scene as
+user geoms before ``mjr_render``: each cat's observation disc and communication links in
+its component's colour, agent ids as geom labels; caught mice are greyed through the
+copy's ``geom_rgba``. The top camera is switched to an orthographic view matching
+:class:`~swarm_bench.rendering.draw.ArenaMap`, so a metre maps to the same pixels in every
+frame and in the belief panel.
+"""
+
+from __future__ import annotations
+
+import copy
+
+import mujoco
+import numpy as np
+
+from swarm_bench.rendering import gl
+from swarm_bench.rendering.draw import CAUGHT, ArenaMap, component_colours
+
+#: Height (m) of the flat overlays above the floor, below every body's top.
+_OVERLAY_Z = 0.004
+#: User geoms appended per frame: at most a disc, a ring and n - 1 links per cat.
+_RING_SEGMENTS = 48
+
+
+class ArenaRenderer:
+    """Offscreen MuJoCo renderer of one continuous task at ``size`` x ``size`` pixels.
+
+    Holds a GL context (see :mod:`swarm_bench.rendering.gl`); reuse one instance for many
+    frames and call :meth:`close` (or let it be collected) when done.
+    """
+
+    def __init__(self, env, size: int):
+        inner = getattr(env, "unwrapped", env)
+        self.env = inner
+        self.size = int(size)
+        self.map = ArenaMap(float(inner.world_size), self.size)
+        m = copy.copy(inner.mj_model)  # private: camera, buffer size and colours change below
+        m.vis.global_.offwidth = max(m.vis.global_.offwidth, self.size)
+        m.vis.global_.offheight = max(m.vis.global_.offheight, self.size)
+        cam = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_CAMERA, "top")
+        if cam < 0:
+            raise ValueError(f"{inner.task_id}: the scene has no camera named 'top' to render from")
+        m.cam_projection[cam] = mujoco.mjtProjection.mjPROJ_ORTHOGRAPHIC
+        m.cam_fovy[cam] = self.map.extent  # orthographic: the view's height in metres
+        m.cam_pos[cam][:2] = self.map.world / 2
+        m.vis.headlight.diffuse[:] = 0.5   # the default head light washes out the floor's checker
+        m.vis.headlight.ambient[:] = 0.3
+        self.model = m
+        self.data = mujoco.MjData(m)
+        self._mouse_geoms = np.array([mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_GEOM, f"mouse{k}/body")
+                                      for k in range(getattr(inner, "n_mice", 0))], np.int64)
+        self._mouse_rgba = m.geom_rgba[self._mouse_geoms[self._mouse_geoms >= 0]].copy()
+        self._ctx = gl.context(self.size, self.size)
+        n = inner.num_agents
+        self.scene = mujoco.MjvScene(m, maxgeom=m.ngeom + n * (2 + _RING_SEGMENTS + n) + 16)
+        self.scene.flags[mujoco.mjtRndFlag.mjRND_SHADOW] = 0      # flat top view: shadows only blur
+        self.scene.flags[mujoco.mjtRndFlag.mjRND_REFLECTION] = 0
+        self.option = mujoco.MjvOption()
+        self.camera = mujoco.MjvCamera()
+        self.camera.type = mujoco.mjtCamera.mjCAMERA_FIXED
+        self.camera.fixedcamid = cam
+        self.pert = mujoco.MjvPerturb()
+        self.con = mujoco.MjrContext(m, mujoco.mjtFontScale.mjFONTSCALE_150)
+        mujoco.mjr_setBuffer(mujoco.mjtFramebuffer.mjFB_OFFSCREEN, self.con)
+        self.viewport = mujoco.MjrRect(0, 0, self.size, self.size)
+        self._rgb = np.zeros((self.size, self.size, 3), np.uint8)
+
+    def close(self) -> None:
+        """Free the GL resources."""
+        if self._ctx is not None:
+            # The MuJoCo context must be freed with its own GL context current (another
+            # renderer's may be current when the garbage collector gets here).
+            self._ctx.make_current()
+            self.con.free()
+            self._ctx.free()
+            self._ctx = None
+
+    def __del__(self):
+        try:
+            self.close()
+        except Exception:  # interpreter shutdown: the GL library may be gone already
+            pass
+
+    def frame(self, qpos: np.ndarray, agent_pos: np.ndarray, target_active: np.ndarray,
+              comm: np.ndarray, components: np.ndarray) -> np.ndarray:
+        """``[size, size, 3]`` uint8 image of one state.
+
+        Args:
+            qpos: ``[nq]`` joint positions of the scene (the task state's ``qpos``).
+            agent_pos: ``[n, 2]`` cat positions (m), for the overlays.
+            target_active: ``[n_mice]`` bool; inactive (caught) mice are drawn grey.
+            comm: ``[n, n]`` bool communication adjacency.
+            components: ``[n]`` int component labels.
+        """
+        m, d = self.model, self.data
+        self._ctx.make_current()
+        d.qpos[:] = qpos
+        mujoco.mj_kinematics(m, d)
+        mujoco.mj_camlight(m, d)
+        ok = self._mouse_geoms >= 0
+        grey = np.r_[np.asarray(CAUGHT) / 255.0, 1.0]
+        m.geom_rgba[self._mouse_geoms[ok]] = np.where(np.asarray(target_active, bool)[ok, None],
+                                                      self._mouse_rgba, grey)
+        mujoco.mjv_updateScene(m, d, self.option, self.pert, self.camera, mujoco.mjtCatBit.mjCAT_ALL,
+                               self.scene)
+        self._overlays(np.asarray(agent_pos, np.float64), np.asarray(comm, bool), np.asarray(components))
+        mujoco.mjr_render(self.viewport, self.scene, self.con)
+        mujoco.mjr_readPixels(self._rgb, None, self.viewport, self.con)
+        return self._rgb[::-1].copy()  # OpenGL rows run bottom-up
+
+    # ------------------------------------------------------------------ overlays
+    def _add(self, kind, size, pos, rgba, mat=None):
+        scn = self.scene
+        if scn.ngeom >= scn.maxgeom:
+            return None
+        g = scn.geoms[scn.ngeom]
+        mujoco.mjv_initGeom(g, kind, np.asarray(size, np.float64), np.asarray(pos, np.float64),
+                            np.eye(3).ravel() if mat is None else mat, np.asarray(rgba, np.float32))
+        g.label = ""  # scene slots are reused between frames and mjv_initGeom keeps old labels
+        scn.ngeom += 1
+        return g
+
+    def _line(self, a, b, width, rgba):
+        # mjv_connector sets only the shape; initialise the slot first (a fresh scene's
+        # slots hold garbage material/texture ids that crash mjr_render).
+        g = self._add(mujoco.mjtGeom.mjGEOM_CAPSULE, [width, 0, 0], np.r_[a, _OVERLAY_Z * 2], rgba)
+        if g is not None:
+            mujoco.mjv_connector(g, mujoco.mjtGeom.mjGEOM_CAPSULE, width, np.r_[a, _OVERLAY_Z * 2],
+                                 np.r_[b, _OVERLAY_Z * 2])
+
+    def _overlays(self, pos: np.ndarray, comm: np.ndarray, components: np.ndarray) -> None:
+        """Observation discs and rings, communication links, id labels (host loop over agents:
+        rendering is host-side and n is small)."""
+        env = self.env
+        colours = component_colours(components) / 255.0
+        r = float(env.obs_radius)
+        ang = np.linspace(0, 2 * np.pi, _RING_SEGMENTS + 1)
+        ring = np.stack([np.cos(ang), np.sin(ang)], -1) * r
+        width = self.map.extent / self.size * 1.5  # about 3 pixels wide
+        for i, p in enumerate(pos):
+            c = colours[i]
+            if r > 0:
+                self._add(mujoco.mjtGeom.mjGEOM_CYLINDER, [r, 0.0005, 0], np.r_[p, _OVERLAY_Z],
+                          np.r_[c, 0.13])
+                for a, b in zip(ring[:-1] + p, ring[1:] + p, strict=True):
+                    self._line(a, b, width * 0.5, np.r_[c, 0.8])
+            for j in range(i + 1, len(pos)):
+                if comm[i, j]:
+                    self._line(p, pos[j], width, np.r_[c, 1.0])
+            label = self._add(mujoco.mjtGeom.mjGEOM_SPHERE, [1e-4, 0, 0],
+                              np.r_[p, 2 * float(getattr(env.cfg, "cat_radius", 0.1)) + 0.05], [0, 0, 0, 0])
+            if label is not None:
+                label.label = str(i)

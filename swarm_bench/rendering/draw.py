@@ -1,0 +1,144 @@
+"""Shared 2-D drawing pieces (Pillow): colours, fonts, the side panel with step, return and legend.
+
+Every task's frame is ``[board | side panel]`` (plus a belief panel for belief runs); the
+side panel is drawn here for all of them, so text and legend look the same everywhere.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import functools
+
+import numpy as np
+
+from swarm_bench.rendering.deps import need
+
+#: Colours (RGB 0-255) shared by every renderer.
+AGENT = (40, 90, 220)
+MOUSE = (220, 70, 50)
+TREE = (30, 130, 50)
+CAUGHT = (100, 100, 100)
+BACKGROUND = (250, 250, 248)
+GRIDLINE = (215, 215, 215)
+TEXT = (30, 30, 30)
+#: Communication components cycle through these (tab10 without blue, red, green and grey,
+#: which mark agents and targets).
+COMPONENT = ((255, 127, 14), (148, 103, 189), (23, 190, 207), (188, 189, 34), (227, 119, 194),
+             (140, 86, 75), (255, 187, 120), (197, 176, 213), (158, 218, 229), (219, 219, 141))
+
+
+def component_colour(label: int) -> tuple[int, int, int]:
+    """Colour of communication component ``label`` (cycles after 10 components)."""
+    return COMPONENT[int(label) % len(COMPONENT)]
+
+
+def component_colours(components: np.ndarray) -> np.ndarray:
+    """``[n, 3]`` uint8 colour of each agent's component, ``components`` ``[n]`` int labels.
+
+    Labels are renumbered by first appearance so one frame's groups get distinct colours
+    even when their labels (smallest member index) are far apart.
+    """
+    _, first = np.unique(np.asarray(components), return_inverse=True)
+    return np.array([component_colour(k) for k in first.ravel()], np.uint8).reshape(-1, 3)
+
+
+@functools.lru_cache(maxsize=16)
+def font(px: int):
+    """Pillow's bundled sans font at ``px`` pixels (the bitmap default on Pillow < 10.1)."""
+    image_font = need("PIL.ImageFont", "drawing frames")
+    try:
+        return image_font.load_default(size=px)
+    except TypeError:  # Pillow < 10.1: fixed-size bitmap font
+        return image_font.load_default()
+
+
+@dataclasses.dataclass(frozen=True)
+class LegendItem:
+    """One legend row: a ``shape`` (circle, triangle, square, disc, line, none) of ``colour``."""
+
+    label: str
+    shape: str
+    colour: tuple[int, int, int]
+
+
+def draw_shape(d, shape: str, cx: float, cy: float, r: float, colour, outline=None, width: int = 1) -> None:
+    """Draw a marker ``shape`` of radius ``r`` pixels centred at ``(cx, cy)`` on ImageDraw ``d``."""
+    box = (cx - r, cy - r, cx + r, cy + r)
+    if shape == "circle":
+        d.ellipse(box, fill=colour, outline=outline, width=width)
+    elif shape == "triangle":
+        d.polygon([(cx, cy - r), (cx + r, cy + 0.8 * r), (cx - r, cy + 0.8 * r)], fill=colour,
+                  outline=outline)
+    elif shape == "square":
+        d.rectangle(box, fill=colour, outline=outline, width=width)
+    elif shape == "disc":  # a translucent area (observation range)
+        d.ellipse(box, fill=tuple(colour) + (60,), outline=tuple(colour) + (200,), width=2)
+    elif shape == "line":
+        d.line((cx - r, cy, cx + r, cy), fill=colour, width=max(2, int(r / 3)))
+    elif shape == "none":  # a text-only legend row
+        return
+    else:
+        raise ValueError(f"unknown legend shape {shape!r}")
+
+
+def side_panel(height: int, width: int, lines: list[str], legend: list[LegendItem]) -> np.ndarray:
+    """``[height, width, 3]`` uint8 panel: status ``lines`` on top, then the ``legend`` rows."""
+    image = need("PIL.Image", "drawing frames")
+    draw = need("PIL.ImageDraw", "drawing frames")
+    im = image.new("RGB", (width, height), BACKGROUND)
+    d = draw.Draw(im, "RGBA")
+    px = max(10, height // 28)
+    f = font(px)
+    y = px // 2
+    for text in lines:
+        d.text((px // 2, y), text, fill=TEXT, font=f)
+        y += int(px * 1.4)
+    y += px // 2
+    r = px * 0.45
+    for item in legend:
+        draw_shape(d, item.shape, px // 2 + r, y + px * 0.6, r, item.colour)
+        d.text((px // 2 + 3 * r, y), item.label, fill=TEXT, font=f)
+        y += int(px * 1.4)
+    return np.asarray(im)
+
+
+def status_lines(task_id: str, t: int, team_return: float | None, extra: str = "") -> list[str]:
+    """The panel's text rows: task, step and (when known) the team return so far."""
+    lines = [task_id, f"step {t}"]
+    if team_return is not None:
+        lines.append(f"team return {team_return:.1f}")
+    if extra:
+        lines.append(extra)
+    return lines
+
+
+@dataclasses.dataclass(frozen=True)
+class ArenaMap:
+    """Top-down pixel mapping of a square arena ``[0, L]^2`` (metres, y up) to an image.
+
+    The view is the arena plus ``pad`` metres on every side (the scene's walls are 0.1 m
+    thick), centred on the arena, ``size`` pixels square; the MuJoCo renderer sets its
+    orthographic top camera to the same view, so overlays drawn with this map line up
+    with MuJoCo's pixels.
+    """
+
+    world: float
+    size: int
+    pad: float = 0.1
+
+    @property
+    def extent(self) -> float:
+        """Metres shown across the image."""
+        return self.world + 2 * self.pad
+
+    def to_pixel(self, xy) -> np.ndarray:
+        """``[..., 2]`` (x, y) metres -> ``[..., 2]`` (column, row) pixel coordinates (floats)."""
+        xy = np.asarray(xy, np.float64)
+        s = self.size / self.extent
+        col = (xy[..., 0] - self.world / 2) * s + self.size / 2
+        row = self.size / 2 - (xy[..., 1] - self.world / 2) * s
+        return np.stack([col, row], axis=-1)
+
+    def metres(self, length: float) -> float:
+        """A length in metres as pixels."""
+        return float(length) * self.size / self.extent

@@ -1,0 +1,259 @@
+"""``render(env, states)``: one state or a stacked trajectory to ``[T, H, W, 3]`` uint8 frames.
+
+Every frame is ``[board | belief panel (belief-wrapped envs only) | side panel]``:
+
+- board, ``size`` x ``size``: catmouse-continuous drawn by MuJoCo (:mod:`.arena`), grid
+  tasks by Pillow (:mod:`.grid`);
+- belief panel, ``size`` x ``size``: what agent ``agent`` believes (:mod:`.belief`);
+- side panel, ``size`` x ``size // 2``: task, step, team return so far, legend.
+
+So ``H = size`` and ``W = size + size // 2`` (``+ size`` with a belief panel). Positions,
+communication graph and components of all frames are computed in one jitted, vmapped
+call on the device; drawing is host-side, one frame at a time.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import weakref
+from typing import Any
+
+import jax
+import numpy as np
+
+from swarm_bench.core.locality import locality_info
+from swarm_bench.rendering.draw import (
+    AGENT,
+    CAUGHT,
+    COMPONENT,
+    MOUSE,
+    TREE,
+    LegendItem,
+    side_panel,
+    status_lines,
+)
+
+#: Default board side in pixels.
+DEFAULT_SIZE = 480
+
+
+@dataclasses.dataclass
+class HostTrajectory:
+    """What the drawing needs, as NumPy arrays with a leading time axis ``T``.
+
+    ``agent_pos [T, n, 2]``, ``target_pos [T, m, 2]``, ``target_active [T, m]``,
+    ``target_value [T, m]``, ``comm [T, n, n]``, ``components [T, n]``, ``t [T]``,
+    ``team_return [T]`` (NaN when no rewards were given), ``qpos [T, nq]`` (MuJoCo tasks)
+    and ``belief`` (the belief pytree with a leading ``T``, belief-wrapped envs).
+    """
+
+    t: np.ndarray
+    agent_pos: np.ndarray
+    target_pos: np.ndarray
+    target_active: np.ndarray
+    target_value: np.ndarray
+    comm: np.ndarray
+    components: np.ndarray
+    team_return: np.ndarray
+    qpos: np.ndarray | None = None
+    belief: Any = None
+
+
+def is_belief_env(env) -> bool:
+    """True for belief-wrapped envs (``swarm_bench.make(..., belief=True)``)."""
+    from swarm_bench.belief.wrapper import BeliefEnv
+
+    return isinstance(env, BeliefEnv)
+
+
+def stack_states(env, states) -> tuple[Any, bool]:
+    """``(trajectory, was_single)``: ``states`` with a leading time axis (added for one state).
+
+    Raises ``ValueError`` for anything but one state or a ``[T]``-stacked trajectory.
+    """
+    t = getattr(states, "t", None)
+    if t is None:
+        raise ValueError(f"{getattr(env, 'task_id', env)}: render needs env states (the first value of "
+                         f"env.reset/env.step), got {type(states).__name__}")
+    nd = np.ndim(t)
+    if nd == 0:
+        return jax.tree.map(lambda x: x[None], states), True
+    if nd != 1:
+        raise ValueError(f"states have t of shape {np.shape(t)}: render takes one state or a trajectory "
+                         "stacked on a leading time axis; for batched envs pick one, e.g. "
+                         "jax.tree.map(lambda x: x[0], states)")
+    return states, False
+
+
+_PREP: weakref.WeakKeyDictionary = weakref.WeakKeyDictionary()
+
+
+def _prep_fn(env):
+    """Jitted ``[T]``-vmapped locality view + communication graph of ``env`` (cached per env)."""
+    fn = _PREP.get(env)
+    if fn is None:
+        def one(state):
+            v = env.locality_view(state)
+            info = locality_info(v.agent_pos, env.comm_radius, env.metric)
+            return v, info["comm"], info["components"]
+
+        fn = jax.jit(jax.vmap(one))
+        _PREP[env] = fn
+    return fn
+
+
+def team_returns(t: np.ndarray, rewards) -> np.ndarray:
+    """``[T]`` team return so far at each frame; restarts where ``t`` drops (a new episode).
+
+    ``rewards`` ``[T, n_agents]``: the reward received on arriving at each frame's state
+    (0 for a reset state), or ``None`` (all NaN).
+    """
+    if rewards is None:
+        return np.full(len(t), np.nan)
+    r = np.asarray(rewards, np.float64)
+    if r.ndim != 2 or r.shape[0] != len(t):
+        raise ValueError(f"rewards must be [T, n_agents] with T = {len(t)} frames, got shape {r.shape}")
+    team = r.sum(1)
+    out = np.empty(len(t))
+    acc = 0.0
+    for k in range(len(t)):  # host-side running sum with episode restarts
+        if k > 0 and t[k] <= t[k - 1]:
+            acc = 0.0
+        acc += team[k]
+        out[k] = acc
+    return out
+
+
+def to_host(env, states, rewards=None) -> tuple[HostTrajectory, bool]:
+    """Compute everything the frames show for ``states`` (one or ``[T]``-stacked)."""
+    traj, single = stack_states(env, states)
+    view, comm, comps = jax.device_get(_prep_fn(env)(traj))
+    t = np.asarray(jax.device_get(traj.t)).astype(np.int64)
+    inner = traj.inner if is_belief_env(env) else traj
+    qpos = np.asarray(jax.device_get(inner.qpos)) if hasattr(inner, "qpos") else None
+    belief = jax.device_get(traj.belief.b) if is_belief_env(env) else None
+    host = HostTrajectory(t, np.asarray(view.agent_pos), np.asarray(view.target_pos),
+                          np.asarray(view.target_active, bool), np.asarray(view.target_value),
+                          np.asarray(comm, bool), np.asarray(comps), team_returns(t, rewards), qpos, belief)
+    return host, single
+
+
+def legend(env) -> list[LegendItem]:
+    """The legend rows of ``env``'s frames."""
+    from swarm_bench.rendering.grid import has_trees
+
+    inner = getattr(env, "unwrapped", env)
+    word = "observation radius" if env.metric == "euclidean" else "observation window"
+    items = [LegendItem("agent (id)", "circle", AGENT)]
+    if has_trees(inner):
+        items += [LegendItem("tree (strength)", "square", TREE), LegendItem("cut tree", "square", CAUGHT)]
+    else:
+        items += [LegendItem("mouse", "circle" if env.metric == "euclidean" else "triangle", MOUSE),
+                  LegendItem("caught mouse", "circle" if env.metric == "euclidean" else "triangle", CAUGHT)]
+    items += [LegendItem(word, "disc", COMPONENT[0]), LegendItem("comm link", "line", COMPONENT[0]),
+              LegendItem("colour = component", "none", COMPONENT[1])]
+    return items
+
+
+class Painter:
+    """Draws the frames of one env at one size; holds the MuJoCo renderer when needed.
+
+    :func:`painter` caches one per ``(env, size)`` so repeated calls (adapters, videos)
+    reuse the GL context.
+    """
+
+    def __init__(self, env, size: int):
+        if size < 32:
+            raise ValueError(f"size must be >= 32 pixels, got {size}")
+        self.env = env
+        self.inner = getattr(env, "unwrapped", env)
+        self.size = int(size)
+        self.legend = legend(env)
+        self._arena = None
+        if hasattr(self.inner, "mj_model"):
+            from swarm_bench.rendering.arena import ArenaRenderer
+
+            self._arena = ArenaRenderer(self.inner, self.size)
+
+    def board(self, h: HostTrajectory, k: int) -> np.ndarray:
+        """``[size, size, 3]``: the task drawn at frame ``k``."""
+        if self._arena is not None:
+            return self._arena.frame(h.qpos[k], h.agent_pos[k], h.target_active[k], h.comm[k],
+                                     h.components[k])
+        from swarm_bench.rendering.grid import draw_board
+
+        return draw_board(self.inner, self.size, h.agent_pos[k], h.target_pos[k], h.target_active[k],
+                          h.target_value[k], h.comm[k], h.components[k])
+
+    def belief(self, h: HostTrajectory, k: int, agent: int) -> np.ndarray:
+        """``[size, size, 3]``: agent ``agent``'s belief at frame ``k``."""
+        from swarm_bench.rendering import belief as bp
+
+        b = h.belief
+        if self.env.kind == "gaussian":
+            return bp.gaussian_panel(self.inner, self.size, agent, b.mean[k, agent], b.cov[k, agent],
+                                     b.caught[k, agent], h.agent_pos[k])
+        return bp.categorical_panel(self.inner, self.size, agent, b.prob[k, agent], b.caught[k, agent],
+                                    h.agent_pos[k])
+
+    def frames(self, h: HostTrajectory, agent: int | None) -> np.ndarray:
+        """``[T, H, W, 3]`` uint8 frames of a host trajectory (module docstring for the layout)."""
+        out = []
+        for k in range(len(h.t)):  # host-side drawing, frame by frame
+            ret = None if np.isnan(h.team_return[k]) else float(h.team_return[k])
+            n_left = int(h.target_active[k].sum())
+            extra = f"{n_left}/{h.target_active.shape[1]} targets left"
+            parts = [self.board(h, k)]
+            if agent is not None:
+                parts.append(self.belief(h, k, agent))
+            parts.append(side_panel(self.size, self.size // 2, status_lines(self.env.task_id, int(h.t[k]),
+                                                                             ret, extra), self.legend))
+            out.append(np.concatenate(parts, axis=1))
+        return np.stack(out)
+
+    def close(self) -> None:
+        """Release the GL context (MuJoCo tasks)."""
+        if self._arena is not None:
+            self._arena.close()
+
+
+_PAINTERS: weakref.WeakKeyDictionary = weakref.WeakKeyDictionary()
+
+
+def painter(env, size: int = DEFAULT_SIZE) -> Painter:
+    """The cached :class:`Painter` of ``env`` at ``size`` (built on first use)."""
+    per_env = _PAINTERS.setdefault(env, {})
+    if size not in per_env:
+        per_env[size] = Painter(env, size)
+    return per_env[size]
+
+
+def render(env, states, *, rewards=None, agent: int | None = None, size: int = DEFAULT_SIZE) -> np.ndarray:
+    """Frames ``[T, H, W, 3]`` uint8 of ``states``: one env state (``T = 1``) or a trajectory
+    stacked on a leading time axis (``jax.tree.map(lambda *x: jnp.stack(x), *states)``).
+
+    Args:
+        env: the task (``swarm_bench.make(...)``), belief-wrapped or not.
+        states: env state(s) as returned by ``env.reset``/``env.step``.
+        rewards: optional ``[T, n_agents]`` rewards received on arriving at each state (0 at
+            a reset); shown as the team return so far, restarting at each new episode.
+        agent: belief-wrapped envs: whose belief is drawn beside the truth (default 0).
+            ``ValueError`` for other envs.
+        size: board side in pixels; ``H = size``, ``W = size + size // 2`` (``+ size`` with
+            a belief panel).
+
+    Raises :class:`~swarm_bench.rendering.gl.NoGLBackend` when MuJoCo cannot render here and
+    :class:`~swarm_bench.rendering.deps.MissingRenderDependency` without Pillow, each with
+    a one-line fix.
+    """
+    belief = is_belief_env(env)
+    if agent is not None and not belief:
+        raise ValueError(f"{env.task_id}: agent={agent} selects whose belief to draw, but this env has no "
+                         "beliefs; use swarm_bench.make(task, belief=True) or an ippo-belief run")
+    if belief:
+        agent = 0 if agent is None else int(agent)
+        if not 0 <= agent < env.num_agents:
+            raise ValueError(f"agent={agent} is out of range: {env.task_id} has agents "
+                             f"0..{env.num_agents - 1}")
+    host, _ = to_host(env, states, rewards)
+    return painter(env, int(size)).frames(host, agent)
