@@ -34,6 +34,7 @@ from gymnasium import spaces
 from swarm_bench.belief import categorical, gaussian
 from swarm_bench.core.locality import observation_mask
 from swarm_bench.core.types import Env, Timestep
+from swarm_bench.core.wrappers import InnerStateWrapper
 
 
 @struct.dataclass
@@ -63,7 +64,7 @@ class BeliefEnvState:
     belief: BeliefCarry
 
 
-class BeliefEnv(Env):
+class BeliefEnv(InnerStateWrapper):
     """A task whose observations carry per-agent belief features (see module docstring).
 
     Args:
@@ -93,12 +94,7 @@ class BeliefEnv(Env):
             raise ValueError("make_belief_env: env is already belief-wrapped")
         if not 0.0 <= caught_hazard < 1.0:
             raise ValueError(f"caught_hazard must be in [0, 1), got {caught_hazard}")
-        self.env = env
-        self.num_agents = env.num_agents
-        self.action_space = env.action_space
-        self.global_state_size = env.global_state_size
-        self.task_id = env.task_id
-        self.config_hash = env.config_hash
+        super().__init__(env)  # static attributes; observation_space is replaced below
         self.metric = env.metric
         self.obs_radius = env.obs_radius
         self.comm_radius = getattr(env, "comm_radius", None)
@@ -151,17 +147,6 @@ class BeliefEnv(Env):
         self.observation_space = spaces.Box(low.astype(np.float32), high.astype(np.float32),
                                             (self.inner_obs_size + n_feat,), np.float32)
 
-    def __getattr__(self, name: str) -> Any:
-        # Only reached for attributes not set here (e.g. ``cfg``, ``greedy_actions``).
-        if name == "env":
-            raise AttributeError(name)
-        return getattr(self.env, name)
-
-    @property
-    def unwrapped(self) -> Env:
-        """The task environment."""
-        return self.env
-
     # ------------------------------------------------------------------ API
     def reset(self, key: jax.Array) -> tuple[BeliefEnvState, Timestep]:
         """Reset the task; every agent starts from the prior and its first observation."""
@@ -180,17 +165,8 @@ class BeliefEnv(Env):
         inner, ts = self.env.step(state.inner, actions)
         return self._finish(inner, ts, self.env.locality_view(inner), state.belief, predict=True)
 
-    def global_state(self, state: BeliefEnvState) -> jax.Array:
-        """The task's global state (critics see the truth, not beliefs)."""
-        return self.env.global_state(state.inner)
-
-    def locality_view(self, state: BeliefEnvState):
-        """The task's locality view of the inner state."""
-        return self.env.locality_view(state.inner)
-
-    def greedy_actions(self, state: BeliefEnvState, key: jax.Array) -> jax.Array:
-        """The task's scripted greedy policy on the inner state (it ignores beliefs)."""
-        return self.env.greedy_actions(state.inner, key)
+    # global_state (critics see the truth, not beliefs), locality_view and greedy_actions
+    # (which ignore beliefs) are the task's, from InnerStateWrapper.
 
     def belief_features(self, state: BeliefEnvState) -> jax.Array:
         """``[n_agents, feature_size]`` belief features of ``state`` (the obs tail)."""

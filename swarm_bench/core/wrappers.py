@@ -43,8 +43,12 @@ class AutoResetState:
     last_length: jax.Array
 
 
-class _Delegate(Env):
-    """Forward the static attributes of the wrapped env."""
+class Wrapper(Env):
+    """Base of every wrapper: forwards the static attributes of the wrapped env.
+
+    Attributes not set by a subclass (e.g. ``cfg``) are looked up on the wrapped env;
+    ``unwrapped`` is the innermost task.
+    """
 
     def __init__(self, env: Env):
         self.env = env
@@ -65,12 +69,33 @@ class _Delegate(Env):
     def unwrapped(self) -> Env:
         """The innermost task environment."""
         env = self.env
-        while isinstance(env, _Delegate):
+        while isinstance(env, Wrapper):
             env = env.env
         return env
 
 
-class AutoReset(_Delegate):
+class InnerStateWrapper(Wrapper):
+    """A wrapper whose state keeps the wrapped env's state in ``state.inner``.
+
+    The task-level views (global state, locality view, scripted greedy actions) are the
+    wrapped env's, read from ``state.inner``: :class:`AutoReset` and
+    :class:`~swarm_bench.belief.wrapper.BeliefEnv` share them from here.
+    """
+
+    def global_state(self, state: Any) -> jax.Array:
+        """``[global_state_size]`` global state of the wrapped env's state ``state.inner``."""
+        return self.env.global_state(state.inner)
+
+    def locality_view(self, state: Any):
+        """The wrapped env's :class:`~swarm_bench.core.types.LocalityView` of ``state.inner``."""
+        return self.env.locality_view(state.inner)
+
+    def greedy_actions(self, state: Any, key: jax.Array) -> jax.Array:
+        """The wrapped env's scripted greedy actions for ``state.inner``."""
+        return self.env.greedy_actions(state.inner, key)
+
+
+class AutoReset(InnerStateWrapper):
     """Reset inside ``step`` when an episode ends (see the module docstring)."""
 
     def reset(self, key: jax.Array) -> tuple[AutoResetState, Timestep]:
@@ -130,18 +155,6 @@ class AutoReset(_Delegate):
         out.info["episode_length"] = ep_len.astype(jnp.int32)
         return new_state, out
 
-    def global_state(self, state: AutoResetState) -> jax.Array:
-        """Global state of the episode now running (after any reset)."""
-        return self.env.global_state(state.inner)
-
-    def locality_view(self, state: AutoResetState):
-        """The inner task's :class:`~swarm_bench.core.types.LocalityView` of the running episode."""
-        return self.env.locality_view(state.inner)
-
-    def greedy_actions(self, state: AutoResetState, key: jax.Array) -> jax.Array:
-        """The inner task's scripted greedy actions for the running episode."""
-        return self.env.greedy_actions(state.inner, key)
-
     @staticmethod
     def _with_final(ts: Timestep, final_obs, final_gs, state: AutoResetState) -> Timestep:
         info = dict(ts.info)
@@ -162,7 +175,7 @@ def _reset_view(ts: Timestep) -> tuple[jax.Array, jax.Array, jax.Array]:
     return ts.obs, ts.info["comm"], ts.info["components"]
 
 
-class Batched(_Delegate):
+class Batched(Wrapper):
     """``num_envs`` independent copies of ``env`` stepped together with ``jax.vmap``.
 
     All arrays gain a leading env axis ``[num_envs, ...]``. ``reset(key)`` splits one
