@@ -21,13 +21,16 @@ _BOOL_STRINGS = {"true": True, "1": True, "yes": True, "false": False, "0": Fals
 
 
 def param(default: Any, *, lo: float | None = None, hi: float | None = None,
-          choices: tuple | None = None, doc: str = "", allow: tuple = ()) -> Any:
+          choices: tuple | None = None, doc: str = "", allow: tuple = (), added: bool = False) -> Any:
     """Declare a config field with its default, closed range ``[lo, hi]`` or choices.
 
     ``allow`` lists extra special values accepted outside the range (e.g. ``(-1,)``
-    for "communication off").
+    for "communication off"). ``added`` marks a field added to an existing task version
+    whose default reproduces that version exactly: it is left out of the task's config
+    hash while at its default, so hashes pinned before it existed (leaderboard entries,
+    run directories) stay valid.
     """
-    meta = {"lo": lo, "hi": hi, "choices": choices, "doc": doc, "allow": allow}
+    meta = {"lo": lo, "hi": hi, "choices": choices, "doc": doc, "allow": allow, "added": added}
     return dataclasses.field(default=default, metadata=meta)
 
 

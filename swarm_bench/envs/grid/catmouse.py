@@ -17,6 +17,12 @@ the grid. Otherwise it picks one seen cat uniformly at random and steps directly
 (sign of the offset per axis) if that cell is on the grid; else uniformly among the
 king moves that stay on the grid and strictly increase the Manhattan distance to that
 cat; else it stays.
+
+``rules="paper-code"`` switches to the paper's original code (task card, "Rule sets"):
+catches pay ``catch_reward * n_cats`` per mouse, mice on one cell share one draw (they
+move together), a mouse flees from a seen cat-holding *cell* chosen uniformly (not from
+a cat: two cats on one cell count once) and episodes last at most 50 steps. The default
+``"swarm"`` rules and their random stream are unchanged by the switch.
 """
 
 from __future__ import annotations
@@ -35,10 +41,13 @@ from swarm_bench.core.types import Env, LocalityView, Timestep
 from swarm_bench.envs.grid.common import (
     KING_MOVES,
     cell_counts,
+    check_rules,
     choice_from_bits,
     distinct_cells,
+    first_on_cell,
     in_grid,
     index_from_bits,
+    rules_param,
     valid_action_ids,
     window_hits,
 )
@@ -60,9 +69,11 @@ class CatMouseGridConfig:
     step_cost: float = param(-1.0, lo=-100.0, hi=0.0, doc="reward added to every cat every step")
     catch_reward: float = param(10.0, lo=0.0, hi=1000.0, doc="paid per caught mouse to each cat on its cell")
     max_steps: int = param(50, lo=1, hi=100_000, doc="episode limit (truncation), steps")
+    rules: str = rules_param()
 
     def check(self) -> None:
-        """Cross-field rules: all entities start on distinct cells."""
+        """Cross-field rules: all entities start on distinct cells; paper-code <= 50 steps."""
+        check_rules("catmouse-grid", self.rules, self.max_steps)
         cells = self.grid_size**2
         if self.n_cats + self.n_mice > cells:
             raise ValueError(
@@ -141,7 +152,9 @@ class CatMouseGrid(Env):
         same = jnp.all(cat_pos[:, None, :] == mouse_pos[None, :, :], axis=-1)  # [n, m]
         newly = jnp.any(same, axis=0) & ~state.caught
         per_cat = jnp.sum(same & newly[None, :], axis=1).astype(jnp.float32)
-        reward = self.cfg.step_cost + self.cfg.catch_reward * per_cat
+        # The paper's code multiplied each catch by the number of agents.
+        pay = self.cfg.catch_reward * (self.cfg.n_cats if self.cfg.rules == "paper-code" else 1)
+        reward = self.cfg.step_cost + pay * per_cat
         caught = state.caught | newly
         new = CatMouseGridState(key=key, t=state.t + 1, cat_pos=cat_pos, mouse_pos=mouse_pos, caught=caught)
         terminated = jnp.all(caught)
@@ -188,12 +201,19 @@ class CatMouseGrid(Env):
         """New ``[n_mice, 2]`` positions by the evasion rule (caught mice stay put)."""
         cfg = self.cfg
         m = cfg.n_mice
-        # One block of raw bits per step: columns = pick a cat, flee move, wander move.
-        bits = rng.bits(key, (m, 3))
         pos = state.mouse_pos
         seen = locality.observation_mask(pos, state.cat_pos, cfg.mouse_radius, "chebyshev")  # [m, n]
         any_seen = jnp.any(seen, axis=1)
-        # One seen cat per mouse, uniformly (independent draws per mouse).
+        if cfg.rules == "paper-code":
+            # The paper's code cached one draw per cell: mice sharing a cell read the same
+            # bits (so make the same choices), and a cell with several cats is one option.
+            g = cfg.grid_size
+            bits = rng.bits(key, (g * g, 3))[pos[:, 0] * g + pos[:, 1]]
+            seen = seen & first_on_cell(state.cat_pos)[None, :]
+        else:
+            # One block of raw bits per step: columns = pick a cat, flee move, wander move.
+            bits = rng.bits(key, (m, 3))
+        # One seen cat per mouse, uniformly (swarm: independent draws per mouse).
         cat = choice_from_bits(bits[:, 0], seen)
         cat_pos = state.cat_pos[cat]  # [m, 2]
         away = pos + jnp.sign(pos - cat_pos)

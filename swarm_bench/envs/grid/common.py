@@ -22,6 +22,49 @@ KING_MOVES = np.array(
 CROSS_MOVES = np.array([(0, 0), (1, 0), (0, -1), (-1, 0), (0, 1)], np.int32)
 
 
+#: Rule sets of the grid tasks: ``"swarm"`` (default, this suite's rules) and
+#: ``"paper-code"`` (the rules of the paper's original code, to compare magnitudes with the
+#: paper's tables; docs/tasks/*.md list what changes).
+RULES = ("swarm", "paper-code")
+
+#: The paper's training loop cut every episode at this many steps.
+PAPER_CODE_MAX_STEPS = 50
+
+
+def rules_param() -> str:
+    """The ``rules`` config field shared by the grid tasks (default ``"swarm"``).
+
+    Declared ``added=True``: at its default the task's config hash is the one it had
+    before the field existed.
+    """
+    from swarm_bench.core.config import param
+
+    return param("swarm", choices=RULES, added=True,
+                 doc="rule set: 'swarm' (default) or 'paper-code' (the paper's original code)")
+
+
+def check_rules(task: str, rules: str, max_steps: int) -> None:
+    """Cross-field rule of ``rules="paper-code"``: episodes last at most 50 steps.
+
+    Raises ``ValueError`` naming both keys and the fix (never silently caps, so
+    ``cfg.max_steps`` is always the episode limit that evaluation and observations use).
+    """
+    if rules == "paper-code" and max_steps > PAPER_CODE_MAX_STEPS:
+        raise ValueError(
+            f"{task}: rules='paper-code' caps episodes at {PAPER_CODE_MAX_STEPS} steps as the paper's "
+            f"code did, but max_steps={max_steps}; pass max_steps={PAPER_CODE_MAX_STEPS} (or less) too")
+
+
+def first_on_cell(pos: jax.Array) -> jax.Array:
+    """``[n]`` bool: entity ``i`` is the lowest-index entity on its cell (``pos`` ``[n, 2]``).
+
+    Masking a per-entity choice with this makes it a choice among occupied cells.
+    """
+    same = jnp.all(pos[:, None, :] == pos[None, :, :], axis=-1)  # [n, n]
+    earlier = jnp.tril(same, k=-1)  # j < i on the same cell
+    return ~jnp.any(earlier, axis=1)
+
+
 def valid_action_ids(task_id: str, actions: jax.Array, names: tuple[str, ...]) -> jax.Array:
     """``[n_agents]`` bool: which discrete ``actions`` are ids ``0 .. len(names) - 1``.
 

@@ -9,6 +9,9 @@ episode terminates when every tree is cut and is truncated at ``max_steps``.
 
 Differences from the original ma-gym code (see docs/tasks/lumberjacks-grid.md): agents
 reach every cell (moves are clipped to ``[0, G-1]``), and only cutters are paid.
+``rules="paper-code"`` restores the original's rules for comparing magnitudes with the
+paper's tables (every agent is paid ``tree_reward`` for every cut, agents never start on
+a tree, episodes last at most 50 steps); its reach bug is not reproduced.
 
 Everything is computed with static shapes and without Python loops over agents, trees
 or cells, using the shared grid helpers of :mod:`swarm_bench.envs.grid.common`
@@ -32,8 +35,11 @@ from swarm_bench.core.types import Env, LocalityView, Timestep
 from swarm_bench.envs.grid.common import (
     CROSS_MOVES,
     cell_counts,
+    check_rules,
+    choice_from_bits,
     floyd_distinct_cells,
     index_from_bits,
+    rules_param,
     valid_action_ids,
     window_hits,
 )
@@ -57,10 +63,17 @@ class LumberjacksConfig:
     max_steps: int = param(100, lo=1, hi=100_000, doc="time limit (truncation) in steps")
     step_reward: float = param(-1.0, lo=-100.0, hi=0.0, doc="reward of every agent on every step")
     tree_reward: float = param(10.0, lo=0.0, hi=1000.0, doc="reward of each agent on a cut tree's cell")
+    rules: str = rules_param()
 
     def check(self) -> None:
         """Cross-field rules; raises ``ValueError`` naming the keys."""
+        check_rules("lumberjacks-grid", self.rules, self.max_steps)
         cells = self.grid_size * self.grid_size
+        if self.rules == "paper-code" and self.n_trees >= cells:
+            raise ValueError(
+                f"lumberjacks-grid: rules='paper-code' starts agents on tree-free cells, but "
+                f"n_trees={self.n_trees} fills all {cells} cells; lower n_trees or raise grid_size"
+            )
         if self.n_trees > cells:
             raise ValueError(
                 f"lumberjacks-grid: n_trees={self.n_trees} exceeds the {cells} cells of a "
@@ -180,7 +193,15 @@ class LumberjacksGrid(Env):
         bits = jax.random.bits(sub, (2 * m + 2 * n,), jnp.uint32)
         tree_pos = floyd_distinct_cells(bits[:m], g, m)
         strength = 1 + index_from_bits(bits[m:2 * m], n)
-        agent_pos = index_from_bits(bits[2 * m:], g).reshape(n, 2)
+        if cfg.rules == "paper-code":
+            # The paper's code never placed an agent on a tree: each agent's cell is uniform
+            # among the tree-free cells (agents may share one).
+            flat = tree_pos[:, 0] * g + tree_pos[:, 1]
+            free = ~jnp.any(flat[:, None] == jnp.arange(g * g)[None, :], axis=0)  # [G^2]
+            cell = choice_from_bits(bits[2 * m:2 * m + n], jnp.broadcast_to(free, (n, g * g)))
+            agent_pos = jnp.stack([cell // g, cell % g], axis=-1).astype(jnp.int32)
+        else:
+            agent_pos = index_from_bits(bits[2 * m:], g).reshape(n, 2)
         state = LumberjacksState(key=key, t=jnp.int32(0), agent_pos=agent_pos, tree_pos=tree_pos,
                                  tree_strength=strength, tree_cut=jnp.zeros((m,), bool))
         ts = Timestep(obs=self._observe(state), reward=jnp.zeros((n,), jnp.float32),
@@ -208,7 +229,11 @@ class LumberjacksGrid(Env):
         on = jnp.all(pos[:, None, :] == state.tree_pos[None, :, :], axis=-1) & ~state.tree_cut[None, :]
         count = jnp.sum(on, axis=0, dtype=jnp.int32)
         cut_now = (count >= state.tree_strength) & ~state.tree_cut
-        paid = jnp.sum(on & cut_now[None, :], axis=1).astype(jnp.float32)  # 0 or 1 per agent
+        if cfg.rules == "paper-code":
+            # ma-gym paid every agent for every tree cut, cutter or not.
+            paid = jnp.broadcast_to(jnp.sum(cut_now).astype(jnp.float32), (cfg.n_agents,))
+        else:
+            paid = jnp.sum(on & cut_now[None, :], axis=1).astype(jnp.float32)  # 0 or 1 per agent
         reward = cfg.step_reward + cfg.tree_reward * paid
         t = state.t + 1
         tree_cut = state.tree_cut | cut_now
