@@ -13,7 +13,6 @@ import contextlib
 import json
 import math
 import time
-import warnings
 from pathlib import Path
 from typing import Any
 
@@ -130,33 +129,15 @@ def write_eval(run_dir: Path, run_cfg: dict[str, Any], env, history: list[dict[s
                                run_cfg["algo"], by_seed, meta)
 
 
-def plot_learning_curve(run_dir: Path, rows: list[dict[str, Any]], title: str) -> None:
-    """``learning_curve.png``: mean training team return over seeds with a min-max band."""
-    import matplotlib
+def plot_learning_curve(run_dir: Path, rows: list[dict[str, Any]], title: str,
+                        history: list[dict[str, Any]] | None = None,
+                        references: dict[str, float] | None = None) -> None:
+    """``learning_curve.png``: evaluation curve with its interval over seeds and the random
+    and greedy reference lines, beside the training curve (:mod:`.curves`)."""
+    from swarm_bench.baselines.curves import write_learning_curve
 
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
-    pts = [(r["env_steps"], [np.nan if v is None else v for v in r["team_return"]]) for r in rows]
-    if not pts:
-        return
-    x = np.array([p[0] for p in pts], np.float64)
-    y = np.array([p[1] for p in pts], np.float64)  # [chunks, seeds]
-    with warnings.catch_warnings():  # chunks where no episode ended are all-NaN
-        warnings.simplefilter("ignore", RuntimeWarning)
-        mean, lo, hi = np.nanmean(y, 1), np.nanmin(y, 1), np.nanmax(y, 1)
-    fig, ax = plt.subplots(figsize=(6, 4), dpi=100)
-    ax.plot(x, mean, label=f"mean over {y.shape[1]} seed(s)")
-    ax.fill_between(x, lo, hi, alpha=0.25, label="min-max over seeds")
-    ax.set_xlabel("env steps per seed")
-    ax.set_ylabel("training episode return (sum over agents)")
-    ax.set_title(title)
-    ax.legend(loc="lower right")
-    fig.tight_layout()
-    tmp = run_dir / ".learning_curve.tmp.png"
-    fig.savefig(tmp)
-    plt.close(fig)
-    tmp.replace(run_dir / "learning_curve.png")
+    if rows or history:
+        write_learning_curve(run_dir, rows, history or [], references or {}, title)
 
 
 def start_run(run_dir: Path, run_cfg: dict[str, Any], env, setup: Setup, progress: bool = True,
@@ -272,6 +253,8 @@ def drive(run_dir: Path, run_cfg: dict[str, Any], env, setup: Setup, state: Any,
         if writer:
             save_checkpoint(ckpt_dir, host_state, meta)
         if writer and (crossed or update == total):
-            plot_learning_curve(run_dir, rows, title)
+            from swarm_bench.baselines.curves import reference_returns
+
+            plot_learning_curve(run_dir, rows, title, history, reference_returns(run_dir, run_cfg, env))
     bar.close()
     return state

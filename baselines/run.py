@@ -8,7 +8,10 @@ A run directory holds::
     eval_history.jsonl   one line per (evaluation step, seed): the raw episode metrics
     eval.json            marl-eval layout (swarm_bench.evaluation.write_eval_json)
     checkpoints/         ckpt_<update>.msgpack: the seed-vmapped TrainState as data
-    learning_curve.png   mean training return over seeds with a min-max band
+    learning_curve.png   evaluation curve (95% interval over seeds, random/greedy lines) beside
+                         the training curve (baselines/curves.py)
+    reference_returns.json  random and greedy team returns on the evaluation keys (cached)
+    rollout.mp4          one episode of the final policy (train --video)
 
     .lock                held (``flock``) by the one process writing the directory
 

@@ -20,7 +20,8 @@ import importlib
 import os
 import subprocess
 import sys
-import warnings
+
+from swarm_bench.rendering.deps import quiet_fork
 
 #: Backends tried when ``MUJOCO_GL`` is unset, in order.
 AUTO_ORDER = ("egl", "osmesa")
@@ -62,9 +63,7 @@ def _probe(name: str) -> str | None:
     env = dict(os.environ, MUJOCO_GL=name)
     env.pop("PYOPENGL_PLATFORM", None)  # each mujoco backend sets the platform it needs
     try:
-        with warnings.catch_warnings():
-            # JAX warns about any fork of its threads; this child execs Python at once.
-            warnings.filterwarnings("ignore", message=r"os\.fork\(\) was called", category=RuntimeWarning)
+        with quiet_fork():
             out = subprocess.run([sys.executable, "-c", _PROBE, name], env=env, capture_output=True,
                                  text=True, timeout=60)
     except (OSError, subprocess.TimeoutExpired) as exc:

@@ -11,7 +11,7 @@ import tempfile
 
 import numpy as np
 
-from swarm_bench.rendering.deps import need
+from swarm_bench.rendering.deps import need, quiet_fork
 
 FORMATS = (".mp4", ".gif", ".png")
 #: Frames tiled into a PNG strip (evenly spaced over the trajectory).
@@ -98,10 +98,11 @@ def _write_mp4(path: str, arr: np.ndarray, fps: float) -> None:
     imageio = need("imageio.v2", "writing MP4 videos")
     need("imageio_ffmpeg", "writing MP4 videos")  # imageio's ffmpeg plugin; ships its own binary
     # macro_block_size=1: keep the exact frame size (imageio would otherwise resize to 16s).
-    with imageio.get_writer(path, format="FFMPEG", fps=fps, codec="libx264", macro_block_size=1,
-                            pixelformat="yuv420p", quality=7) as w:
-        for f in arr:
-            w.append_data(f)
+    with quiet_fork():
+        with imageio.get_writer(path, format="FFMPEG", fps=fps, codec="libx264", macro_block_size=1,
+                                pixelformat="yuv420p", quality=7) as w:
+            for f in arr:
+                w.append_data(f)
 
 
 def read_video(path: str | os.PathLike) -> np.ndarray:
@@ -110,7 +111,7 @@ def read_video(path: str | os.PathLike) -> np.ndarray:
     ext = check_path(path)
     if ext == ".mp4":
         imageio = need("imageio.v2", "reading MP4 videos")
-        with imageio.get_reader(path, format="FFMPEG") as r:
+        with quiet_fork(), imageio.get_reader(path, format="FFMPEG") as r:
             return np.stack([np.asarray(f)[..., :3] for f in r])
     image = need("PIL.Image", f"reading {ext} files")
     seq = need("PIL.ImageSequence", f"reading {ext} files")

@@ -1,0 +1,73 @@
+"""learning_curve.png: evaluation interval over seeds, reference lines, legend outside, y-limits."""
+
+from __future__ import annotations
+
+import json
+
+import matplotlib
+import numpy as np
+import pytest
+
+import swarm_bench
+from swarm_bench.baselines import curves
+
+
+def _rows_and_history():
+    rows = [{"env_steps": s, "team_return": [float(s) / 100, float(s) / 100 + 2]} for s in (100, 200, 300)]
+    rows.append({"env_steps": 400, "team_return": [-1e6, None]})  # one diverged chunk
+    history = []
+    for step in (200, 400):
+        for seed, offset in ((0, 0.0), (1, 4.0)):
+            history.append({"step": step, "seed": seed,
+                            "metrics": {"team_return": list(np.arange(5.0) + step / 100 + offset)}})
+    return rows, history
+
+
+def test_figure_shows_eval_mean_and_interval_references_and_legend_outside():
+    backend = matplotlib.rcParams["backend"]
+    rows, history = _rows_and_history()
+    fig = curves.learning_curve_figure(rows, history, {"random": -3.0, "greedy": 9.0}, "t")
+    ax_e, ax_t = fig.axes[:2]
+    line = ax_e.get_lines()[0]
+    # Step 200: seed means 4 and 8 -> 6; step 400: 6 and 10 -> 8.
+    np.testing.assert_allclose(line.get_xdata(), [200, 400])
+    np.testing.assert_allclose(line.get_ydata(), [6.0, 8.0])
+    band = ax_e.collections[0].get_paths()[0].vertices[:, 1]
+    assert band.min() < 6.0 and band.max() > 8.0  # the interval brackets the means
+    refs = sorted(round(ln.get_ydata()[0], 6) for ln in ax_e.get_lines()[1:])
+    assert refs == [-3.0, 9.0]
+    lo, hi = ax_e.get_ylim()
+    assert lo > -1000 and lo < -3.0 and hi > 9.0  # the -1e6 chunk does not squash the plot
+    fig.canvas.draw()
+    legend = fig.legends[0].get_window_extent()
+    assert all(legend.y1 <= ax.get_window_extent().y0 for ax in (ax_e, ax_t))  # below the data
+    assert matplotlib.rcParams["backend"] == backend
+
+
+def test_robust_ylim_drops_outliers_but_keeps_references():
+    vals = [np.r_[np.linspace(0, 10, 50), 1e9]]
+    lo, hi = curves.robust_ylim(vals, always=[-5.0])
+    assert lo < -5.0 and 10 <= hi < 100
+    assert curves.robust_ylim([np.array([np.nan])]) is None
+
+
+def test_write_learning_curve_and_cached_reference_returns(tmp_path, monkeypatch):
+    rows, history = _rows_and_history()
+    path = curves.write_learning_curve(tmp_path, rows, history, {"random": 1.0}, "title")
+    assert path.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+    env = swarm_bench.make("catmouse-grid-v0", max_steps=5)
+    cfg = {"task_config_hash": env.config_hash, "eval_seed": 0, "eval_episodes": 4}
+    refs = curves.reference_returns(tmp_path, cfg, env)
+    assert set(refs) == {"random", "greedy"}
+    assert all(np.isfinite(v) for v in refs.values())
+    stored = json.loads((tmp_path / curves.REFERENCE_FILE).read_text())
+    assert stored["team_return"] == pytest.approx(refs)
+
+    def boom(*a, **k):
+        raise AssertionError("recomputed although cached")
+
+    monkeypatch.setattr(swarm_bench.evaluation, "make_evaluator", boom)
+    assert curves.reference_returns(tmp_path, cfg, env) == refs
+    with pytest.raises(AssertionError, match="recomputed"):  # another key set: recomputed
+        curves.reference_returns(tmp_path, {**cfg, "eval_seed": 1}, env)
+    assert curves.reference_returns(tmp_path, {**cfg, "eval_episodes": 0}, env) == {}
