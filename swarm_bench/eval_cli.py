@@ -205,8 +205,11 @@ def _run_dir(args: argparse.Namespace) -> tuple[dict[str, Any], str]:
         "max_steps": env.cfg.max_steps,
         "trained_steps": int(step),
     }
-    obj = evaluation.write_eval_json(path, evaluation.ENV_NAME, task_id, algo, results, meta,
-                                     n_boot=args.n_boot)
+    from swarm_bench.baselines.run import run_lock
+
+    with run_lock(run_dir):  # a training process writing the run owns its eval.json meanwhile
+        obj = evaluation.write_eval_json(path, evaluation.ENV_NAME, task_id, algo, results, meta,
+                                         n_boot=args.n_boot)
     return obj, path
 
 

@@ -136,6 +136,8 @@ def test_a_second_writer_is_locked_out(run, tmp_path, capsys):
     with run_lock(locked):
         assert cli.main(["train", "--resume", str(locked), "--no-progress"]) == 2
         assert "being written by another swarm-bench process" in _one_line_error(capsys)
+        assert cli.main(["eval", str(locked), "--episodes", "2"]) == 2  # nor may eval rewrite eval.json
+        assert "being written by another swarm-bench process" in _one_line_error(capsys)
     with run_lock(locked):  # released on exit: the lock can be taken again
         pass
 

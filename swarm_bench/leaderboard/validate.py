@@ -597,12 +597,15 @@ def _check_trust(root: Path, board: Board, scan: _Scan, probs: Problems) -> None
         probs.add(f.where, f.problem, f.fix)
 
 
-def validate_submission(path: str | os.PathLike, board: Board | None = None) -> list[Problem]:
+def validate_submission(path: str | os.PathLike, board: Board | None = None,
+                        trust: bool = True) -> list[Problem]:
     """Every problem of the submission folder ``path`` (empty list: valid).
 
     ``board``: check against this board (its name must equal ``submission.json``'s
     ``board``); None loads the board the submission names from the repository's
-    ``leaderboard/boards``. See the module docstring for the checks.
+    ``leaderboard/boards``. ``trust=False`` skips the board-pin checks
+    (:func:`.trust.check_pin`): ``verify`` checks the content it is about to re-record.
+    See the module docstring for the checks.
     """
     probs = Problems()
     root = Path(path)
@@ -641,7 +644,8 @@ def validate_submission(path: str | os.PathLike, board: Board | None = None) -> 
             board = None
         if board is not None:
             _check_against_board(sub, board, root, slug, scan, probs, referenced)
-            _check_trust(root, board, scan, probs)
+            if trust:
+                _check_trust(root, board, scan, probs)
     for rel in sorted(scan.params - referenced):
         probs.add(rel, "is not referenced by submission.json (or its entry is invalid)",
                   "reference it in results[task].seeds[k].params, or delete it")

@@ -209,7 +209,7 @@ def verify_submission(path: str | os.PathLike, board=None, secret: str | None = 
     if not ok or not isinstance(sub, dict):
         raise ValueError(f"{root}/submission.json is not valid JSON; run 'swarm-bench leaderboard validate'")
     board = board or load_board(sub.get("board", ""))
-    problems = validate_submission(root, board)
+    problems = validate_submission(root, board, trust=False)  # the record is rewritten below
     if problems:
         raise ValueError(f"{root} does not validate ({len(problems)} problem(s), first: "
                          f"{problems[0].problem}); "
