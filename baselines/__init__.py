@@ -1,6 +1,6 @@
-"""PPO-family baselines in JAX: ``ppo``, ``ippo``, ``ippo-belief`` and ``mappo``.
+"""PPO-family baselines in JAX: ``ppo``, ``ppo-joint``, ``ippo``, ``ippo-belief`` and ``mappo``.
 
-One training loop (:mod:`.train`) serves all four; they differ only in what the actor
+One training loop (:mod:`.train`) serves all five; they differ only in what the actor
 and critic read (:mod:`.policy`). Defaults per algorithm live in ``configs/*.toml``.
 
     swarm-bench train catmouse-grid --algo ippo --seeds 4 --steps 300000
@@ -19,7 +19,7 @@ from typing import Any
 
 __all__ = ["load_policy", "ALGORITHMS"]
 
-ALGORITHMS = ("ppo", "ippo", "ippo-belief", "mappo")
+ALGORITHMS = ("ppo", "ppo-joint", "ippo", "ippo-belief", "mappo")
 
 
 def load_policy(run_dir: Any, seed: int | None = None):

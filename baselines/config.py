@@ -31,10 +31,19 @@ from swarm_bench.core.config import apply_overrides, param
 #: "local": each agent's own observation; "global": the env's global state.
 ALGORITHMS: dict[str, tuple[str, str, bool]] = {
     "ppo": ("global", "global", False),
+    "ppo-joint": ("global", "global", False),
     "ippo": ("local", "local", False),
     "ippo-belief": ("local", "local", True),
     "mappo": ("local", "global", False),
 }
+
+#: Algorithms whose actor has ONE categorical head over the joint action space A^n (the
+#: paper's centralised PPO) instead of one head per agent; discrete tasks only.
+JOINT_ACTION_ALGORITHMS = frozenset({"ppo-joint"})
+
+#: Largest joint action space ``A^n`` a joint-action actor accepts: its output layer has
+#: ``A^n`` units (9^5 = 59,049 fits, 9^6 does not).
+MAX_JOINT_ACTIONS = 1 << 16
 
 
 @dataclass(frozen=True)

@@ -11,6 +11,10 @@ environments and minibatch samples.
 - centralised actor (ppo): one network reads the global state and has one head per
   agent; the joint log-probability is the sum over heads, and rewards are summed into
   one team stream, so there is ``K = 1`` value stream.
+- centralised joint-action actor (ppo-joint, the paper's PPO): one network on the global
+  state with ONE categorical head over all ``A^n`` joint actions (discrete tasks only);
+  joint index ``j = sum_i a_i A^(n-1-i)`` (agent 0 most significant). Trajectories keep
+  per-agent actions ``[n_agents]``, so everything downstream is shared with ``ppo``.
 - decentralised critic (ippo): ``V_i(o_i)``; centralised critic (mappo): one network
   on the global state with one output per agent, ``K = n_agents`` streams.
 """
@@ -22,7 +26,13 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from swarm_bench.baselines.config import ALGORITHMS, AlgoConfig, check_algo
+from swarm_bench.baselines.config import (
+    ALGORITHMS,
+    JOINT_ACTION_ALGORITHMS,
+    MAX_JOINT_ACTIONS,
+    AlgoConfig,
+    check_algo,
+)
 from swarm_bench.baselines.networks import (
     Actor,
     Critic,
@@ -65,12 +75,41 @@ class ActorCritic:
         self.independent = not cfg.shared_params
         self.use_id = cfg.agent_id and cfg.shared_params
         centralised_actor = self.actor_scope == "global"
+        self.joint = algo in JOINT_ACTION_ALGORITHMS
+        if self.joint:
+            self._check_joint()
         self.n_streams = 1 if centralised_actor else self.num_agents
-        self.actor = Actor(n_heads=self.num_agents if centralised_actor else 1, act_dim=self.act_dim,
+        #: Entries of the actor's categorical output: ``A^n`` for a joint actor, else ``A``.
+        self.head_size = self.act_dim ** self.num_agents if self.joint else self.act_dim
+        heads = 1 if self.joint else (self.num_agents if centralised_actor else 1)
+        self.actor = Actor(n_heads=heads, act_dim=self.head_size,
                            discrete=self.discrete, hidden=cfg.hidden, activation=cfg.activation,
                            init_log_std=cfg.init_log_std)
         critic_out = 1 if self.critic_scope == "local" else self.n_streams
         self.critic = Critic(n_out=critic_out, hidden=cfg.hidden, activation=cfg.activation)
+
+    def _check_joint(self) -> None:
+        """Refuse a joint-action actor where it cannot exist (one-line errors with the fix)."""
+        if not self.discrete:
+            raise ValueError(f"{self.algo} needs a discrete action space (one categorical over joint "
+                             "actions); this task is continuous: use --algo ppo (a Gaussian head per agent)")
+        size = self.act_dim ** self.num_agents
+        if size > MAX_JOINT_ACTIONS:
+            raise ValueError(f"{self.algo}: {self.act_dim}^{self.num_agents} = {size} joint actions exceed "
+                             f"the limit of {MAX_JOINT_ACTIONS}; use fewer agents or --algo ppo "
+                             "(one head per agent)")
+
+    def _radix(self) -> jax.Array:
+        """``[n_agents]`` int32 place values ``A^(n-1-i)`` of the joint action index."""
+        return jnp.asarray(self.act_dim ** np.arange(self.num_agents - 1, -1, -1), jnp.int32)
+
+    def encode_joint(self, actions: jax.Array) -> jax.Array:
+        """Per-agent actions ``[n_agents]`` int -> joint index ``[1]`` int32 in ``[0, A^n)``."""
+        return jnp.sum(actions.astype(jnp.int32) * self._radix(), keepdims=True)
+
+    def decode_joint(self, joint: jax.Array) -> jax.Array:
+        """Joint index ``[1]`` -> per-agent actions ``[n_agents]`` int32 (inverse of encode)."""
+        return (joint[0] // self._radix()) % self.act_dim
 
     # ------------------------------------------------------------------ inputs
     def local_inputs(self, obs: jax.Array) -> jax.Array:
@@ -147,12 +186,16 @@ class ActorCritic:
         """
         out = self.actor_out(params, obs, gs)
         raw = dist_sample(self.discrete, out, key)
+        if self.joint:  # one head: its log-probability is already the joint one ([1])
+            return self.decode_joint(raw), dist_log_prob(True, out, raw)
         return raw, self._streams(dist_log_prob(self.discrete, out, raw))
 
     def log_prob_entropy(self, params: dict, obs: jax.Array, gs: jax.Array,
                          raw_action: jax.Array) -> tuple[jax.Array, jax.Array]:
         """``(log_prob [n_streams], entropy [n_streams])`` of ``raw_action`` (nats)."""
         out = self.actor_out(params, obs, gs)
+        if self.joint:
+            return dist_log_prob(True, out, self.encode_joint(raw_action)), dist_entropy(True, out)
         return (self._streams(dist_log_prob(self.discrete, out, raw_action)),
                 self._streams(dist_entropy(self.discrete, out)))
 
@@ -163,7 +206,8 @@ class ActorCritic:
         interface of :func:`swarm_bench.evaluation.evaluate`; ``key`` is unused.
         """
         del key
-        return self.to_env(dist_mode(self.discrete, self.actor_out(params, obs, gs)))
+        mode = dist_mode(self.discrete, self.actor_out(params, obs, gs))
+        return self.decode_joint(mode) if self.joint else self.to_env(mode)
 
 
 def make_actor_critic(env, algo: str, cfg: AlgoConfig) -> ActorCritic:

@@ -22,11 +22,14 @@ import time
 from pathlib import Path
 from typing import Any
 
+from swarm_bench.baselines.config import ALGORITHMS as _BASELINE_ALGORITHMS
+
 #: Default env steps per seed: 30M on an accelerator (about a minute for catmouse-continuous
 #: on an H100), 1M on CPU.
 DEFAULT_STEPS_ACCEL = 30_000_000
 DEFAULT_STEPS_CPU = 1_000_000
-ALGOS = ("ppo", "ippo", "ippo-belief", "mappo")
+#: Algorithm names, from the baselines' table (``ppo-joint``: the paper's joint-action PPO).
+ALGOS = tuple(_BASELINE_ALGORITHMS)
 #: File ``--video`` writes into the run directory.
 VIDEO_NAME = "rollout.mp4"
 
