@@ -4,9 +4,11 @@ Per frame the trajectory's ``qpos`` is copied into an ``MjData`` of a private co
 ``env.mj_model``, MuJoCo builds the scene, and the overlays are appended to that scene as
 user geoms before ``mjr_render``: each cat's observation disc and communication links in
 its component's colour, agent ids as geom labels; caught mice are greyed through the
-copy's ``geom_rgba``. The top camera is switched to an orthographic view matching
+copy's ``geom_rgba``. The discs' outlines are drawn on the image afterwards with Pillow
+(a ring of 48 MuJoCo capsules per cat made a frame 4x slower in software GL). The top
+camera is switched to an orthographic view matching
 :class:`~swarm_bench.rendering.draw.ArenaMap`, so a metre maps to the same pixels in every
-frame and in the belief panel.
+frame, in these outlines and in the belief panel.
 """
 
 from __future__ import annotations
@@ -17,12 +19,11 @@ import mujoco
 import numpy as np
 
 from swarm_bench.rendering import gl
+from swarm_bench.rendering.deps import need
 from swarm_bench.rendering.draw import CAUGHT, ArenaMap, component_colours
 
 #: Height (m) of the flat overlays above the floor, below every body's top.
 _OVERLAY_Z = 0.004
-#: User geoms appended per frame: at most a disc, a ring and n - 1 links per cat.
-_RING_SEGMENTS = 48
 
 
 class ArenaRenderer:
@@ -55,7 +56,7 @@ class ArenaRenderer:
         self._mouse_rgba = m.geom_rgba[self._mouse_geoms[self._mouse_geoms >= 0]].copy()
         self._ctx = gl.context(self.size, self.size)
         n = inner.num_agents
-        self.scene = mujoco.MjvScene(m, maxgeom=m.ngeom + n * (2 + _RING_SEGMENTS + n) + 16)
+        self.scene = mujoco.MjvScene(m, maxgeom=m.ngeom + n * (2 + n) + 16)  # + disc, label, links
         self.scene.flags[mujoco.mjtRndFlag.mjRND_SHADOW] = 0      # flat top view: shadows only blur
         self.scene.flags[mujoco.mjtRndFlag.mjRND_REFLECTION] = 0
         self.option = mujoco.MjvOption()
@@ -109,7 +110,20 @@ class ArenaRenderer:
         self._overlays(np.asarray(agent_pos, np.float64), np.asarray(comm, bool), np.asarray(components))
         mujoco.mjr_render(self.viewport, self.scene, self.con)
         mujoco.mjr_readPixels(self._rgb, None, self.viewport, self.con)
-        return self._rgb[::-1].copy()  # OpenGL rows run bottom-up
+        return self._rings(self._rgb[::-1], np.asarray(agent_pos, np.float64), np.asarray(components))
+
+    def _rings(self, rgb: np.ndarray, pos: np.ndarray, components: np.ndarray) -> np.ndarray:
+        """The image (OpenGL rows already flipped) with each observation disc's outline."""
+        image = need("PIL.Image", "drawing frames")
+        draw = need("PIL.ImageDraw", "drawing frames")
+        im = image.fromarray(np.ascontiguousarray(rgb))
+        r = self.map.metres(float(self.env.obs_radius))
+        if r > 0:
+            d = draw.Draw(im)
+            width = max(1, round(self.size / 240))
+            for (cx, cy), c in zip(self.map.to_pixel(pos), component_colours(components), strict=True):
+                d.ellipse((cx - r, cy - r, cx + r, cy + r), outline=tuple(int(v) for v in c), width=width)
+        return np.asarray(im)
 
     # ------------------------------------------------------------------ overlays
     def _add(self, kind, size, pos, rgba, mat=None):
@@ -132,21 +146,17 @@ class ArenaRenderer:
                                  np.r_[b, _OVERLAY_Z * 2])
 
     def _overlays(self, pos: np.ndarray, comm: np.ndarray, components: np.ndarray) -> None:
-        """Observation discs and rings, communication links, id labels (host loop over agents:
+        """Observation discs, communication links, id labels (host loop over agents:
         rendering is host-side and n is small)."""
         env = self.env
         colours = component_colours(components) / 255.0
         r = float(env.obs_radius)
-        ang = np.linspace(0, 2 * np.pi, _RING_SEGMENTS + 1)
-        ring = np.stack([np.cos(ang), np.sin(ang)], -1) * r
         width = self.map.extent / self.size * 1.5  # about 3 pixels wide
         for i, p in enumerate(pos):
             c = colours[i]
             if r > 0:
                 self._add(mujoco.mjtGeom.mjGEOM_CYLINDER, [r, 0.0005, 0], np.r_[p, _OVERLAY_Z],
                           np.r_[c, 0.13])
-                for a, b in zip(ring[:-1] + p, ring[1:] + p, strict=True):
-                    self._line(a, b, width * 0.5, np.r_[c, 0.8])
             for j in range(i + 1, len(pos)):
                 if comm[i, j]:
                     self._line(p, pos[j], width, np.r_[c, 1.0])
