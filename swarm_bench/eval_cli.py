@@ -41,7 +41,8 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--policy", default=None, metavar="{" + ",".join(_POLICY_NAMES) + "}",
                    help="evaluate this scripted policy on TASK instead of a run directory")
     p.add_argument("--episodes", type=int, default=1000, help="evaluation episodes per seed (default 1000)")
-    p.add_argument("--out", default=None, help="output directory for eval.json (required with --policy)")
+    p.add_argument("--out", default=None,
+                   help="output directory for eval.json (required with --policy; RUN_DIR by default)")
     p.add_argument("--seeds", type=int, default=10,
                    help="scripted policies: independent evaluation key sets (default 10)")
     p.add_argument("--eval-seed", type=int, default=0,
@@ -181,11 +182,12 @@ def _run_dir(args: argparse.Namespace) -> tuple[dict[str, Any], str]:
     run_dir = args.target
     if args.overrides:
         raise ValueError("task overrides are only accepted with --policy; a run directory fixes its task")
+    _check_run_dir_target(run_dir, args)  # before the evaluation: refuse early, not after minutes
     ev = evaluate_run_dir(run_dir, episodes=args.episodes, eval_seed=args.eval_seed, gamma=args.gamma,
                           batch_size=args.batch_size)
     env, run_cfg, step, params_by_seed = ev["env"], ev["run_cfg"], ev["step"], ev["params_by_seed"]
     algo, task_id, config_hash = ev["algo"], ev["task_id"], ev["config_hash"]
-    path = os.path.join(run_dir, "eval.json")
+    path = os.path.join(args.out or run_dir, "eval.json")
     earlier = _earlier_steps(path, task_id, algo, config_hash, args)
     results = {}
     for seed, res in ev["results"].items():
@@ -205,12 +207,41 @@ def _run_dir(args: argparse.Namespace) -> tuple[dict[str, Any], str]:
         "max_steps": env.cfg.max_steps,
         "trained_steps": int(step),
     }
+    import contextlib
+
     from swarm_bench.baselines.run import run_lock
 
-    with run_lock(run_dir):  # a training process writing the run owns its eval.json meanwhile
+    own = os.path.realpath(os.path.dirname(path)) == os.path.realpath(run_dir)
+    # A training process writing the run owns its eval.json meanwhile.
+    with run_lock(run_dir) if own else contextlib.nullcontext():
         obj = evaluation.write_eval_json(path, evaluation.ENV_NAME, task_id, algo, results, meta,
                                          n_boot=args.n_boot)
     return obj, path
+
+
+def _check_run_dir_target(run_dir: str, args: argparse.Namespace) -> None:
+    """``ValueError`` when evaluating ``run_dir`` would replace a training run's ``eval.json``.
+
+    Another run directory as ``--out`` is refused; so is the run's own ``eval.json`` when
+    it holds evaluations made another way (episodes, key set, gamma): those would be
+    dropped, not merged (:func:`_earlier_steps`).
+    """
+    out = args.out or run_dir
+    is_run = os.path.exists(os.path.join(out, "config.json"))
+    if is_run and os.path.realpath(out) != os.path.realpath(run_dir):
+        raise ValueError(f"--out {out} is another training run's directory; its eval.json belongs to that "
+                         "run: give another --out")
+    path = os.path.join(out, "eval.json")
+    try:
+        with open(path) as fh:
+            meta = json.load(fh)["metadata"]
+        made = (meta["episodes"], meta["eval_seed"], meta.get("gamma", 0.99))
+    except (OSError, ValueError, KeyError, TypeError):
+        return  # nothing readable to lose
+    if is_run and made != (args.episodes, args.eval_seed, args.gamma):
+        raise ValueError(f"{path} holds the run's evaluations made with {made[0]} episodes, eval seed "
+                         f"{made[1]}, gamma {made[2]}; this evaluation differs and would replace them: write "
+                         "it elsewhere with --out DIR (or evaluate with the same settings to add to them)")
 
 
 def _earlier_steps(path: str, task_id: str, algo: str, config_hash: str,

@@ -161,3 +161,22 @@ def test_checkpoints_without_a_digest_are_refused(tmp_path):
         {"format": "swarm-bench-checkpoint-v1", "meta": {"update": 1}, "leaves": {"0": np.zeros(3)}}))
     with pytest.raises(ValueError, match="without checkpoint digests"):
         ckpt.load_latest(d, {"w": jnp.zeros(3)})
+
+
+def test_eval_never_replaces_a_training_runs_eval_json(run, tmp_path, capsys):
+    mine = _copy(run, tmp_path / "mine")
+    training = {"metadata": {"source": "train", "episodes": 4, "eval_seed": 0}, "from": "training"}
+    (mine / "eval.json").write_text(json.dumps(training))
+    other_run = _copy(run, tmp_path / "other-run")
+    for argv in (["eval", str(mine), "--episodes", "2"],                          # another protocol
+                 ["eval", str(mine), "--episodes", "2", "--out", str(mine)],
+                 ["eval", str(mine), "--episodes", "2", "--out", str(other_run)]):  # another run's dir
+        assert cli.main(argv) == 2
+        err = _one_line_error(capsys)
+        assert "would replace them" in err or "another training run's directory" in err
+    assert json.loads((mine / "eval.json").read_text()) == training
+    assert not (other_run / "eval.json").exists()
+    elsewhere = tmp_path / "elsewhere"
+    assert cli.main(["eval", str(mine), "--episodes", "2", "--n-boot", "10", "--out", str(elsewhere)]) == 0
+    assert json.loads((elsewhere / "eval.json").read_text())["metadata"]["episodes"] == 2
+    assert json.loads((mine / "eval.json").read_text()) == training

@@ -18,7 +18,12 @@ JSON Schema of :mod:`.schema`), optionally ``verification.json`` (written by
 - parameter files: named ``params/<task>/seed_<k>.safetensors`` for a task/seed of the
   results, inside the folder, present, sha256 as claimed, parseable safetensors (parsed
   with safetensors, never pickle) of float32 tensors with the right metadata; every
-  file under ``params/`` must be referenced.
+  file under ``params/`` must be referenced;
+- trust (:mod:`.trust`): a ``verification.json`` only where the board pins one (a
+  submitter's own record is rejected), and a pinned folder's files unchanged;
+- bounds: JSON nested at most :data:`.jsonlimits.MAX_JSON_DEPTH` levels; a folder that
+  cannot be checked at all is one folder's problem, and a folder of submissions is also
+  checked for entries copying another's parameters or returns.
 
 ``swarm-bench leaderboard validate PATH [--json] [--board B]`` runs it on one folder or
 on every folder inside PATH; exit status 0 when all are valid, 1 when any has a
