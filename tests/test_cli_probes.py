@@ -57,6 +57,14 @@ def test_full_disk_is_one_line(tmp_path, capsys, monkeypatch):
     assert not list((tmp_path / "out").glob(".tmp-*"))  # the temporary file was removed
 
 
+def test_unwritable_out_is_one_line(capsys):
+    # /sys refuses new entries even to root (EPERM; EACCES for other users): a real refusal.
+    target = "/sys/swarm-bench-probe"
+    assert cli.main(["train", "catmouse-grid", "--steps", "64", "--out", target]) == 2
+    err = _one_line_error(capsys, "train")
+    assert target in err and ("not permitted" in err or "denied" in err) and "choose a directory" in err
+
+
 def test_bench_out_of_memory_names_the_largest_batch_that_fit(capsys, monkeypatch):
     real = bench._measure
 
