@@ -22,10 +22,17 @@ The single-agent view (:class:`SwarmGymEnv`) controls all agents at once:
 
 :class:`SwarmVectorEnv` runs ``Batched(AutoReset(env), num_envs)`` with one jitted step,
 so each ``step`` is one device call and one device-to-host transfer for the whole batch.
-It resets finished sub-environments in the same step (``AutoresetMode.SAME_STEP``): the
-returned observation is the first one of the new episode, and ``info["final_obs"]``
-(``[num_envs, global_state_size]``, valid where ``info["_final_obs"]``) holds the last
-observation of the finished one.
+It follows Gymnasium's three autoreset modes (``autoreset_mode=``, reported in
+``metadata["autoreset_mode"]``) exactly as ``gymnasium.vector.SyncVectorEnv`` does:
+
+- ``NEXT_STEP`` (the default, Gymnasium's): a step that ends an episode returns its last
+  observation; the next step ignores that sub-environment's action and returns the first
+  observation of a new episode with reward 0 and ``terminated = truncated = False``.
+- ``SAME_STEP``: the step that ends an episode already returns the new episode's first
+  observation; ``info["final_obs"]`` (``[num_envs, global_state_size]``, valid where
+  ``info["_final_obs"]``) holds the last observation of the finished one.
+- ``DISABLED``: finished sub-environments stay finished until
+  ``reset(options={"reset_mask": mask})`` restarts them; stepping one before is an error.
 
 The NumPy-edge helpers at the bottom (seeding, action validation, rendering, compiled
 functions) are shared with :mod:`swarm_bench.pettingzoo`. This module must stay cheap to
@@ -191,15 +198,24 @@ class SwarmVectorEnv(gymnasium.vector.VectorEnv):
 
     Observation ``[num_envs, global_state_size]`` float32; action ``[num_envs, n_agents]``
     int (discrete) or ``[num_envs, n_agents * action_dim]`` float32; reward ``[num_envs]``
-    float32 team sum. ``info`` holds ``final_obs``/``_final_obs`` (same-step autoreset),
-    ``agent_rewards`` ``[num_envs, n_agents]``, and, valid where an episode ended,
-    ``episode_return`` (team sum) and ``episode_length``.
+    float32 team sum. ``info`` holds ``agent_rewards`` ``[num_envs, n_agents]`` (zeros
+    where a ``NEXT_STEP`` reset step ignored the action), ``final_obs``/``_final_obs``
+    (``SAME_STEP`` only) and, valid where an episode ended, ``episode_return`` (team sum)
+    and ``episode_length``.
+
+    Args:
+        task_id: registered task id.
+        num_envs: number of sub-environments, >= 1.
+        render_mode: must be ``None``.
+        autoreset_mode: a :class:`gymnasium.vector.AutoresetMode` (or its name/value, e.g.
+            ``"SAME_STEP"`` or ``"SameStep"``); default ``NEXT_STEP`` (module docstring).
+        **overrides: task parameters, validated like ``swarm_bench.make``.
     """
 
-    metadata = {"autoreset_mode": AutoresetMode.SAME_STEP, "render_modes": []}
+    metadata = {"autoreset_mode": AutoresetMode.NEXT_STEP, "render_modes": []}
 
     def __init__(self, task_id: str, num_envs: int = 1, render_mode: str | None = None,
-                 **overrides: Any):
+                 autoreset_mode: AutoresetMode | str = AutoresetMode.NEXT_STEP, **overrides: Any):
         import jax
 
         from swarm_bench import registry
@@ -221,57 +237,161 @@ class SwarmVectorEnv(gymnasium.vector.VectorEnv):
         self.single_action_space = joint_action_space(env)
         self.observation_space = batch_space(self.single_observation_space, num_envs)
         self.action_space = batch_space(self.single_action_space, num_envs)
+        self.autoreset_mode = autoreset_mode_of(autoreset_mode)
+        # Per instance: the class default says NEXT_STEP, this env may run another mode.
+        self.metadata = {**type(self).metadata, "autoreset_mode": self.autoreset_mode}
         benv = Batched(AutoReset(env), num_envs)
+        next_step = self.autoreset_mode == AutoresetMode.NEXT_STEP
+        same_step = self.autoreset_mode == AutoresetMode.SAME_STEP
 
         def reset_fn(seeds):
-            key = jax.random.fold_in(jax.random.key(seeds[0]), seeds[1])
-            state, _ = benv.reset(key)
+            state, _ = benv.reset(key_of(seeds))
             return state, benv.global_state(state)
 
-        def step_fn(state, actions):
-            state, ts = benv.step(state, actions)
+        def reset_masked_fn(state, seeds, mask, pending, from_seed):
+            if from_seed:  # the keys a full reset from these seeds gives each sub-env
+                keys, restart = jax.random.split(key_of(seeds), num_envs), mask
+            else:
+                # The key in a sub-env's own state, the one AutoReset restarts a finished
+                # episode from; sub-envs that ended (``pending``) already hold that restart.
+                keys, restart = state.inner.key, mask & ~pending
+            fresh, _ = jax.vmap(benv.env.reset)(keys)
+            state = select_envs(restart, fresh, state)
+            return state, benv.global_state(state)
+
+        def step_fn(state, actions, pending):
+            # The core always restarts in the step that ends an episode (SAME_STEP, with
+            # Batched's compacted resets); the other modes are views of it.
+            new, ts = benv.step(state, actions)
+            if next_step:
+                # Sub-envs that ended on the previous step already hold their next episode:
+                # keep it as it is (the action is ignored) and report its first observation.
+                new = select_envs(pending, state, new)
+            live = ~pending  # pending is all False outside NEXT_STEP
+            term, trunc = ts.terminated & live, ts.truncated & live
+            gs = benv.global_state(new)
+            final = ts.info["final_global_state"]
+            obs = gs if same_step else jnp_where_env(term | trunc, final, gs)
+            agent_rewards = jnp_where_env(live, ts.reward, 0.0)
             out = {
-                "obs": benv.global_state(state),
-                "reward": jnp_sum(ts.reward),
-                "terminated": ts.terminated,
-                "truncated": ts.truncated,
-                "final_obs": ts.info["final_global_state"],
-                "agent_rewards": ts.reward,
+                "obs": obs,
+                "reward": jnp_sum(agent_rewards),
+                "terminated": term,
+                "truncated": trunc,
+                "final_obs": final,
+                "agent_rewards": agent_rewards,
                 "episode_return": jnp_sum(ts.info["episode_return"]),
                 "episode_length": ts.info["episode_length"],
             }
-            return state, out
+            return new, out
 
         self._reset = jax.jit(reset_fn)
+        self._reset_masked = jax.jit(reset_masked_fn, static_argnums=4)
         self._step = jax.jit(step_fn)
         self._state = None
+        self._obs = None  # last observations returned (kept for masked resets)
+        self._ended = np.zeros(num_envs, bool)  # sub-envs whose last step ended an episode
 
     def reset(self, *, seed: int | None = None, options: dict | None = None):
-        """Reset every sub-environment; returns ``(obs [num_envs, state_dim], {})``."""
+        """Reset all sub-environments, or those of ``options["reset_mask"]``.
+
+        ``reset_mask`` (bool ``[num_envs]``, as in Gymnasium) restarts only the masked
+        sub-envs; the others keep their episode and their last observation. With ``seed``
+        they start as a full ``reset(seed=seed)`` would start them; without, from each
+        sub-env's own key stream. Returns ``(obs [num_envs, state_dim] float32, {})``.
+        """
+        mask = reset_mask_of(options, self.num_envs)
         super().reset(seed=seed)
-        self._state, gs = self._reset(draw_seeds(self.np_random))
-        return np.array(gs, np.float32), {}
+        seeds = draw_seeds(self.np_random)
+        if mask is None or self._state is None:
+            self._state, gs = self._reset(seeds)
+            self._ended = np.zeros(self.num_envs, bool)
+            self._obs = np.array(gs, np.float32)
+            return self._obs.copy(), {}
+        self._state, gs = self._reset_masked(self._state, seeds, mask, self._ended, seed is not None)
+        self._obs = np.where(mask[:, None], np.asarray(gs, np.float32), self._obs)
+        self._ended = self._ended & ~mask
+        return self._obs.copy(), {}
 
     def step(self, actions):
         """Step all sub-environments at once (one device call, one transfer back)."""
         if self._state is None:
             raise ValueError(f"{self.task_id}: call reset() before step()")
+        if self.autoreset_mode == AutoresetMode.DISABLED and self._ended.any():
+            raise ValueError(
+                f"{self.task_id}: sub-envs {np.flatnonzero(self._ended).tolist()} ended and "
+                "autoreset_mode is DISABLED; restart them with "
+                "reset(options={'reset_mask': mask}) before step()")
         a = batched_joint_to_agents(self.env, actions, self.num_envs)
-        self._state, out = self._step(self._state, a)
+        pending = self._ended if self.autoreset_mode == AutoresetMode.NEXT_STEP else \
+            np.zeros(self.num_envs, bool)
+        self._state, out = self._step(self._state, a, pending)
         out = device_get(out)
         done = out["terminated"] | out["truncated"]
+        # SAME_STEP sub-envs are already restarted: none is left waiting for a reset.
+        self._ended = np.zeros_like(done) if self.autoreset_mode == AutoresetMode.SAME_STEP else done
+        self._obs = np.array(out["obs"], np.float32)
         info = {
-            "final_obs": out["final_obs"], "_final_obs": done,
             "agent_rewards": out["agent_rewards"],
             "episode_return": out["episode_return"], "_episode_return": done,
             "episode_length": out["episode_length"], "_episode_length": done,
         }
-        return (np.array(out["obs"], np.float32), np.array(out["reward"], np.float32),
+        if self.autoreset_mode == AutoresetMode.SAME_STEP:
+            info["final_obs"], info["_final_obs"] = out["final_obs"], done
+        return (self._obs.copy(), np.array(out["reward"], np.float32),
                 np.array(out["terminated"]), np.array(out["truncated"]), info)
 
     def close_extras(self, **kwargs: Any) -> None:
         """Drop the device state."""
         self._state = None
+
+
+def autoreset_mode_of(mode: AutoresetMode | str) -> AutoresetMode:
+    """``mode`` as an :class:`AutoresetMode`; also accepts its name or value as a string."""
+    if isinstance(mode, AutoresetMode):
+        return mode
+    for m in AutoresetMode:
+        if isinstance(mode, str) and mode.upper() in (m.name, m.value.upper()):
+            return m
+    choices = ", ".join(f"AutoresetMode.{m.name}" for m in AutoresetMode)
+    raise ValueError(f"autoreset_mode={mode!r} is not an autoreset mode; use one of {choices} "
+                     "(or the name as a string, e.g. 'SAME_STEP')")
+
+
+def reset_mask_of(options: dict | None, num_envs: int) -> np.ndarray | None:
+    """``options["reset_mask"]`` checked as Gymnasium's vector envs check it (or None)."""
+    if not options or "reset_mask" not in options:
+        return None
+    mask = options["reset_mask"]
+    if not isinstance(mask, np.ndarray) or mask.dtype != np.bool_ or mask.shape != (num_envs,):
+        got = f"{type(mask).__name__} {getattr(mask, 'dtype', '')} {getattr(mask, 'shape', '')}"
+        raise ValueError(f"options['reset_mask'] must be a NumPy bool array of shape ({num_envs},), "
+                         f"got {got.strip()}")
+    if not mask.any():
+        raise ValueError("options['reset_mask'] selects no sub-env; set at least one True")
+    return mask
+
+
+def key_of(seeds):
+    """The JAX key of two uint32 seed words (see :func:`draw_seeds`; traced)."""
+    import jax
+
+    return jax.random.fold_in(jax.random.key(seeds[0]), seeds[1])
+
+
+def select_envs(mask, new, old):
+    """Per sub-env ``new`` where ``mask`` (bool ``[num_envs]``) else ``old`` (pytrees; traced)."""
+    import jax
+
+    return jax.tree.map(lambda x, y: jnp_where_env(mask, x, y), new, old)
+
+
+def jnp_where_env(mask, x, y):
+    """``jnp.where`` of ``mask [num_envs]`` over arrays ``[num_envs, ...]`` (traced)."""
+    import jax.numpy as jnp
+
+    nd = max(jnp.ndim(x), jnp.ndim(y))
+    return jnp.where(mask.reshape(mask.shape + (1,) * (nd - 1)), x, y)
 
 
 def jnp_sum(x):

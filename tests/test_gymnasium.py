@@ -18,6 +18,7 @@ import pytest
 from gymnasium.utils import seeding
 from gymnasium.utils.env_checker import check_env
 from gymnasium.vector import AutoresetMode
+from space_bounds import UNBOUNDED
 
 import swarm_bench
 from swarm_bench.core.wrappers import AutoReset, Batched
@@ -98,6 +99,21 @@ def test_env_checker(task_id):
 
 
 @pytest.mark.parametrize("task_id", TASKS)
+def test_env_checker_does_not_warn(task_id):
+    """Real bounds on every space: Gymnasium's checker has nothing to warn about (the
+    render-mode part is test_env_checker's; it opens windows)."""
+    env = SwarmGymEnv(task_id, **short(task_id))
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        check_env(env, skip_render_check=True)
+    messages = [str(w.message) for w in caught]
+    if task_id in UNBOUNDED:  # the only warnings: its declared infinite bounds
+        assert messages and all("infinity" in m for m in messages), messages
+    else:
+        assert messages == []
+
+
+@pytest.mark.parametrize("task_id", TASKS)
 def test_joint_view_matches_functional_env(task_id):
     env = gymnasium.make(gym_id(task_id), **short(task_id))
     fenv = env.unwrapped.env
@@ -163,7 +179,7 @@ def test_overrides_reach_the_task():
 def test_vector_env_matches_batched_functional_env(task_id):
     num = 3
     venv = gymnasium.make_vec(gym_id(task_id), num_envs=num, vectorization_mode="vector_entry_point",
-                              **short(task_id))
+                              autoreset_mode=AutoresetMode.SAME_STEP, **short(task_id))
     assert isinstance(venv, SwarmVectorEnv)
     assert venv.metadata["autoreset_mode"] == AutoresetMode.SAME_STEP
     fenv = venv.env

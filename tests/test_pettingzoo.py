@@ -8,6 +8,7 @@ set per task keeps it to one compilation per task (adapters share compiled funct
 from __future__ import annotations
 
 import dataclasses
+import warnings
 
 import jax
 import numpy as np
@@ -15,6 +16,7 @@ import pytest
 from gymnasium.utils import seeding
 from pettingzoo.test import api_test, parallel_api_test, parallel_seed_test
 from pettingzoo.utils.conversions import parallel_to_aec
+from space_bounds import UNBOUNDED
 
 import swarm_bench
 from swarm_bench.gymnasium import draw_seeds
@@ -46,9 +48,18 @@ def test_tasks_are_registered():
 
 @pytest.mark.parametrize("task_id", TASKS)
 def test_pettingzoo_conformance(task_id):
-    parallel_api_test(make(task_id), num_cycles=3 * SHORT)
-    api_test(parallel_to_aec(make(task_id)), num_cycles=3 * SHORT)
-    parallel_seed_test(lambda: make(task_id), num_cycles=3 * SHORT)
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        parallel_api_test(make(task_id), num_cycles=3 * SHORT)
+        api_test(parallel_to_aec(make(task_id)), num_cycles=3 * SHORT)
+        parallel_seed_test(lambda: make(task_id), num_cycles=3 * SHORT)
+    messages = [str(w.message) for w in caught]
+    if task_id in UNBOUNDED:  # its only warnings: the infinite bounds it declares
+        assert messages and all("infinity" in m for m in messages), messages
+    else:  # real bounds: nothing for the checkers to flag
+        assert messages == []
+        env = make(task_id)
+        assert env.state_space == env.env.global_state_space  # the task's declared bounds
 
 
 @pytest.mark.parametrize("task_id", TASKS)

@@ -18,10 +18,11 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 from flax import struct
-from swarm_bench._mjx import mjx
 
+from swarm_bench._mjx import mjx
 from swarm_bench.core.config import param
 from swarm_bench.core.locality import locality_info, observation_mask, pairwise_distance
+from swarm_bench.core.spaces import layout_box
 from swarm_bench.core.types import Env, LocalityView, Timestep, sanitize_continuous
 from swarm_bench.envs.catmouse_continuous import mice
 from swarm_bench.envs.catmouse_continuous.scene import SceneParams, build_model, layout
@@ -120,8 +121,16 @@ class CatMouseContinuous(Env):
         else:
             self.action_space = gymnasium.spaces.Box(0.0, 1.0, (1,), np.float32)
         self.obs_dim = 4 + n + 3 * (n - 1) + 4 * m
-        self.observation_space = gymnasium.spaces.Box(-np.inf, np.inf, (self.obs_dim,), np.float32)
+        # Bounds by construction: positions / L lie in [0, 1] (walls clamp them); speeds /
+        # top speed in [-1, 1] (cat forces are capped at the terminal speed, mice move at
+        # most at their speed); seen entities are within obs_radius, so relative positions
+        # / obs_radius lie in [-1, 1] (0 when unseen); flags, one-hots and t / T in [0, 1].
+        self.observation_space = layout_box(
+            [(2, 0, 1), (2, -1, 1), (n, 0, 1)] + [(2, -1, 1), (1, 0, 1)] * (n - 1)
+            + [(2, -1, 1), (2, 0, 1)] * m)
         self.global_state_size = 4 * n + 5 * m + 1
+        self.global_state_space = layout_box(
+            [(2 * n, 0, 1), (2 * n, -1, 1), (2 * m, 0, 1), (2 * m, -1, 1), (m + 1, 0, 1)])
 
     # ------------------------------------------------------------------ API
     def reset(self, key: jax.Array) -> tuple[CatMouseState, Timestep]:

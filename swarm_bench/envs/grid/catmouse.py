@@ -31,12 +31,12 @@ import dataclasses
 
 import jax
 import jax.numpy as jnp
-import numpy as np
 from flax import struct
 from gymnasium import spaces
 
 from swarm_bench.core import locality, rng
 from swarm_bench.core.config import param
+from swarm_bench.core.spaces import layout_box
 from swarm_bench.core.types import Env, LocalityView, Timestep
 from swarm_bench.envs.grid.common import (
     KING_MOVES,
@@ -116,11 +116,12 @@ class CatMouseGrid(Env):
         self.world_size = g
         self._window = (2 * cfg.obs_radius + 1) ** 2
         # Layout: cat window counts | mouse window counts | row, col (in [0,1]) | id one-hot | t/T
-        obs_dim = 2 * self._window + 2 + n + 1
-        self.observation_space = spaces.Box(0.0, float(max(n, m)), (obs_dim,), np.float32)
+        w = self._window
+        self.observation_space = layout_box([(w, 0, n), (w, 0, m), (2 + n + 1, 0, 1)])
         self.action_space = spaces.Discrete(len(KING_MOVES))
         # Global: cat counts grid | mouse counts grid | cat positions (in [0,1]) | t/T
         self.global_state_size = 2 * g * g + 2 * n + 1
+        self.global_state_space = layout_box([(g * g, 0, n), (g * g, 0, m), (2 * n + 1, 0, 1)])
         self._moves = jnp.asarray(KING_MOVES)
 
     # ------------------------------------------------------------------ API

@@ -151,6 +151,8 @@ class LumberjacksGrid(Env):
         self.action_space = spaces.Discrete(NUM_ACTIONS)
         # agent-count grid + tree-strength grid + per-agent one-hot position grids + time.
         self.global_state_size = 2 * g * g + n * g * g + 1
+        # Counts and strengths are divided by n (strengths are 1..n, one tree per cell).
+        self.global_state_space = spaces.Box(0.0, 1.0, (self.global_state_size,), np.float32)
         self._moves = jnp.asarray(MOVES)
         self._eye = jnp.eye(n, dtype=jnp.float32)
 
