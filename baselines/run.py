@@ -234,6 +234,7 @@ def load_run(run_dir: str | os.PathLike) -> tuple[Any, Setup, dict[int, Any], in
     state, meta, path = load_latest(Path(run_dir) / "checkpoints", state_template(setup, seeds))
     check_checkpoint(meta, run_cfg, path)
     params = {s: seed_slice(state.params, i) for i, s in enumerate(seeds)}
+    step = int(meta["update"]) * setup.steps_per_update
     return env, setup, params, step
 
 
@@ -246,7 +247,6 @@ def load_policy(run_dir: str | os.PathLike):
     :func:`swarm_bench.baselines.load_policy` (a callable :class:`~.inference.Policy`).
     """
     env, setup, params, step = load_run(run_dir)
-    step = int(meta["update"]) * setup.steps_per_update
     return env, make_act_fn(setup), params, step
 
 

@@ -57,6 +57,20 @@ def os_error_line(exc: OSError) -> str:
     return f"{exc.strerror or exc}{where}; {fix}"
 
 
+def out_of_memory_line(args: argparse.Namespace) -> str:
+    """One line for ``RESOURCE_EXHAUSTED``: a training run names the largest ``num_envs`` that fits."""
+    run_dir = getattr(args, "run_dir", None)  # set by train once it knows its run directory
+    if args.command == "train" and run_dir is not None:
+        from swarm_bench.baselines.memory import out_of_memory_line as train_line
+
+        try:
+            return train_line(run_dir)
+        except Exception:  # the search failed too: fall back to the general advice
+            pass
+    return ("out of device memory (RESOURCE_EXHAUSTED); run less at once: a smaller --batch (bench), "
+            "num_envs=... or fewer --seeds (train), a smaller --batch-size (eval)")
+
+
 def main(argv: list[str] | None = None) -> int:
     """Entry point of the ``swarm-bench`` console script; returns the exit status."""
     argv = sys.argv[1:] if argv is None else list(argv)
@@ -84,9 +98,7 @@ def main(argv: list[str] | None = None) -> int:
     except Exception as exc:
         if "RESOURCE_EXHAUSTED" not in str(exc):
             raise
-        print(f"swarm-bench {args.command}: error: out of device memory (RESOURCE_EXHAUSTED); run less at "
-              "once: a smaller --batch (bench), num_envs=... or fewer --seeds (train), a smaller "
-              "--batch-size (eval)", file=sys.stderr)
+        print(f"swarm-bench {args.command}: error: {out_of_memory_line(args)}", file=sys.stderr)
         return 2
 
 

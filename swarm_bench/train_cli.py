@@ -180,7 +180,7 @@ def run(args: argparse.Namespace) -> int:
 
     progress = not args.no_progress
     if args.resume is not None:
-        run_dir = Path(args.resume)
+        run_dir = args.run_dir = Path(args.resume)  # args.run_dir: read by swarm_bench.cli on errors
         if not run_dir.is_dir():
             raise ValueError(f"--resume {run_dir}: no such run directory")
         from swarm_bench.baselines.run import read_run_config
@@ -191,6 +191,7 @@ def run(args: argparse.Namespace) -> int:
                    placement=_placement(args, run_cfg["algo_config"].get("num_envs"), seeds))
     else:
         run_dir, run_cfg, env, setup = prepare(args)
+        args.run_dir = run_dir  # read by swarm_bench.cli on errors (out of memory: what fits)
         print(f"training {run_cfg['algo']} on {run_cfg['task_id']} (hash {run_cfg['task_config_hash']}), "
               f"seeds {run_cfg['seeds']}, {setup.num_updates} updates x {setup.steps_per_update} steps, "
               f"{run_cfg['device']} -> {run_dir}")

@@ -12,6 +12,7 @@ from __future__ import annotations
 import json
 import shutil
 
+import jax
 import jax.numpy as jnp
 import numpy as np
 import pytest
@@ -180,3 +181,26 @@ def test_eval_never_replaces_a_training_runs_eval_json(run, tmp_path, capsys):
     assert cli.main(["eval", str(mine), "--episodes", "2", "--n-boot", "10", "--out", str(elsewhere)]) == 0
     assert json.loads((elsewhere / "eval.json").read_text())["metadata"]["episodes"] == 2
     assert json.loads((mine / "eval.json").read_text()) == training
+
+
+def test_out_of_memory_in_train_names_the_largest_num_envs_that_fit(tmp_path, capsys, monkeypatch):
+    from swarm_bench.baselines import driver, train
+
+    tried = []
+
+    def init(setup, keys):
+        """A simulated device that holds 2 envs per seed (x 2 seeds): larger batches run out."""
+        tried.append(setup.cfg.num_envs)
+        if setup.cfg.num_envs > 2:
+            raise jax.errors.JaxRuntimeError("RESOURCE_EXHAUSTED: Out of memory while trying to allocate")
+        return "state"
+
+    monkeypatch.setattr(train, "vmapped_init", init)
+    monkeypatch.setattr(driver, "vmapped_init", init)
+    monkeypatch.setattr(train, "vmapped_chunk", lambda setup, state, num: (state, {}))
+    out = tmp_path / "oom"
+    assert cli.main([*ARGS, "--out", str(out)]) == 2
+    err = _one_line_error(capsys)
+    assert "out of device memory (RESOURCE_EXHAUSTED) with num_envs=8 x 2 seed(s)" in err
+    assert f"the largest that fit was num_envs=2: delete {out} and train again with num_envs=2" in err
+    assert tried == [8, 4, 2]  # the run, then halving until one update fits
