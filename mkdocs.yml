@@ -26,6 +26,7 @@ nav:
       - catmouse-grid: tasks/catmouse-grid.md
       - lumberjacks-grid: tasks/lumberjacks-grid.md
   - Beliefs: beliefs.md
+  - Rendering: rendering.md
   - Baselines and results: baselines.md
   - Leaderboard: leaderboard.md
   - Performance: performance.md

@@ -228,7 +228,8 @@ def painter(env, size: int = DEFAULT_SIZE) -> Painter:
     return per_env[size]
 
 
-def render(env, states, *, rewards=None, agent: int | None = None, size: int = DEFAULT_SIZE) -> np.ndarray:
+def render(env: Any, states: Any, *, rewards: Any = None, agent: int | None = None,
+           size: int = DEFAULT_SIZE) -> np.ndarray:
     """Frames ``[T, H, W, 3]`` uint8 of ``states``: one env state (``T = 1``) or a trajectory
     stacked on a leading time axis (``jax.tree.map(lambda *x: jnp.stack(x), *states)``).
 

@@ -8,6 +8,7 @@ Episodes follow one another on the time axis (``t`` restarts at 0).
 from __future__ import annotations
 
 import dataclasses
+from collections.abc import Callable
 from typing import Any
 
 import jax
@@ -58,8 +59,8 @@ def _episode_fn(env, act_fn, horizon: int):
     return jax.jit(run)
 
 
-def rollout(env, act_fn, params=None, key: jax.Array | None = None, episodes: int = 1,
-            max_steps: int | None = None) -> Trajectory:
+def rollout(env: Any, act_fn: Callable[..., jax.Array], params: Any = None, key: jax.Array | None = None,
+            episodes: int = 1, max_steps: int | None = None) -> Trajectory:
     """Play ``episodes`` episodes of ``act_fn`` on ``env`` and keep every state.
 
     Args:
