@@ -179,12 +179,7 @@ class SwarmGymEnv(gymnasium.Env):
     def render(self):
         """The current state as text (``"ansi"``), an RGB image (``"rgb_array"``) or drawn in
         the window (``"human"``, returns None)."""
-        if self.render_mode is None or self._state is None:
-            return None
-        if self.render_mode == "human":
-            self._window = show_human(self._window, self.env, self._state)
-            return None
-        return render_state(self._c, self._state, self.render_mode)
+        return adapter_render(self)
 
     def close(self):
         """Close the window, if any (the compiled functions are shared and cached)."""
@@ -479,14 +474,19 @@ def check_render_mode(mode: str | None, allowed: list[str]) -> None:
         check_display()
 
 
-def show_human(window, env, state):
-    """Draw ``state`` in ``window`` (a :class:`swarm_bench.rendering.human.Window`, opened
-    when ``None``); returns the window."""
-    from swarm_bench.rendering.human import Window
+def adapter_render(adapter):
+    """``render()`` of both adapters: ``None`` without a mode or before ``reset``; text,
+    an ``[H, W, 3]`` uint8 frame, or (``"human"``) the state drawn in the adapter's window
+    (:class:`swarm_bench.rendering.human.Window`, opened on first use), returning None."""
+    if adapter.render_mode is None or adapter._state is None:
+        return None
+    if adapter.render_mode == "human":
+        from swarm_bench.rendering.human import Window
 
-    window = window or Window(env)
-    window.show(state)
-    return window
+        adapter._window = adapter._window or Window(adapter.env)
+        adapter._window.show(adapter._state)
+        return None
+    return render_state(adapter._c, adapter._state, adapter.render_mode)
 
 
 def close_human(window) -> None:

@@ -35,6 +35,7 @@ from pettingzoo import ParallelEnv
 
 from swarm_bench.gymnasium import (
     RENDER_MODES,
+    adapter_render,
     check_agent_values,
     check_render_mode,
     close_human,
@@ -42,8 +43,6 @@ from swarm_bench.gymnasium import (
     device_get,
     draw_seeds,
     global_state_space,
-    render_state,
-    show_human,
 )
 
 
@@ -203,12 +202,7 @@ class SwarmParallelEnv(ParallelEnv):
         """Text (``"ansi"``), ``[H, W, 3]`` uint8 (``"rgb_array"``, the frame of
         :func:`swarm_bench.rendering.render`) or a window (``"human"``, returns None);
         None without a mode."""
-        if self.render_mode is None or self._state is None:
-            return None
-        if self.render_mode == "human":
-            self._window = show_human(self._window, self.env, self._state)
-            return None
-        return render_state(self._c, self._state, self.render_mode)
+        return adapter_render(self)
 
     def close(self):
         """Close the window, if any (compiled functions are shared and cached)."""

@@ -94,12 +94,10 @@ def run(args: argparse.Namespace) -> int:
     from swarm_bench.rendering.deps import MissingRenderDependency
     from swarm_bench.rendering.gl import NoGLBackend
 
-    if args.episodes < 1:
-        raise ValueError(f"--episodes must be >= 1, got {args.episodes}")
-    if args.size < 32:
-        raise ValueError(f"--size must be >= 32 pixels, got {args.size}")
-    if args.max_steps is not None and args.max_steps < 1:
-        raise ValueError(f"--max-steps must be >= 1, got {args.max_steps}")
+    for flag, value, low in (("--episodes", args.episodes, 1), ("--size", args.size, 32),
+                             ("--max-steps", args.max_steps, 1)):
+        if value is not None and value < low:
+            raise ValueError(f"{flag} must be >= {low}, got {value}")
     env, act_fn, params = policy_for(args)
     try:
         info = render_episodes(env, act_fn, params, args.out, args.episodes, args.seed, args.agent,
