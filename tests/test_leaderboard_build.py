@@ -410,3 +410,20 @@ def test_empty_board_builds(tmp_path):
     assert _run_build(tmp_path / "subs", tmp_path / "out", board_path) == 0
     data = json.loads((tmp_path / "out" / "leaderboard.json").read_text())
     assert data["entries"] == [] and data["format"] == render.JSON_FORMAT
+
+
+def test_the_table_verify_prints_is_what_grants_the_verified_tier(tmp_path):
+    from swarm_bench.leaderboard.verify import verified_pin_toml
+
+    subs = tmp_path / "subs"
+    folder = F.write_submission(subs, "20260101_new", F.submission("new", "New", F.seed_returns(0.9, 1)),
+                                verification_status="verified")
+    board_path = F.write_board(tmp_path)
+
+    def tiers():
+        board = build.board_mod.load_board(board_path)
+        return {s.folder: s.tier for s in build.load_submissions(subs, board)[0]}
+
+    assert tiers() == {"20260101_new": "reported"}  # the record alone grants nothing
+    board_path.write_text(board_path.read_text() + verified_pin_toml(folder))
+    assert tiers() == {"20260101_new": "verified"}
