@@ -131,7 +131,8 @@ def test_grid_entities_and_links_are_drawn_in_their_cells():
 def test_lumberjacks_trees_are_green_squares():
     env = swarm_bench.make("lumberjacks-grid-v0", grid_size=5, n_agents=1, n_trees=2)
     state = reset(env).replace(agent_pos=jnp.array([[0, 0]], jnp.int32),
-                               tree_pos=jnp.array([[3, 3], [4, 0]], jnp.int32), tree_cut=jnp.array([False, True]))
+                               tree_pos=jnp.array([[3, 3], [4, 0]], jnp.int32),
+                               tree_cut=jnp.array([False, True]))
     frame = render(env, state, size=SIZE)[0]
     px = SIZE / 5
     assert near(patch(frame, *cell_centre(np.array([3, 3]), px)), TREE)
@@ -201,3 +202,20 @@ def test_no_gl_backend_gives_one_line_naming_the_fix():
     lines = [ln for ln in out.stdout.splitlines() if ln.startswith("ERR")]
     assert len(lines) == 1, out.stdout + out.stderr
     assert "MUJOCO_GL=egl" in lines[0] and "apt-get install libegl1" in lines[0]
+
+
+def test_broken_egl_falls_back_to_osmesa_with_the_same_pixels(tmp_path):
+    # Needs libosmesa6 (installed by the CI script). MUJOCO_GL unset: egl is probed first.
+    code = ("import sys, jax, numpy as np, swarm_bench\n"
+            "from swarm_bench.rendering import render, gl\n"
+            "env = swarm_bench.make('catmouse-continuous-v0')\n"
+            "s = jax.jit(env.reset)(jax.random.key(0))[0]\n"
+            "np.save(sys.argv[1], render(env, s, size=96)[0]); print('BACKEND', gl.backend())\n")
+    env = {k: v for k, v in os.environ.items() if k not in ("MUJOCO_GL", "PYOPENGL_PLATFORM")}
+    env["__EGL_VENDOR_LIBRARY_FILENAMES"] = "/nonexistent/none.json"
+    out = subprocess.run([sys.executable, "-c", code, str(tmp_path / "f.npy")], env=env, capture_output=True,
+                         text=True, timeout=300)
+    assert "BACKEND osmesa" in out.stdout, out.stdout + out.stderr[-2000:]
+    env_here = swarm_bench.make("catmouse-continuous-v0")
+    here = render(env_here, reset(env_here), size=96)[0]  # this process: egl
+    np.testing.assert_array_equal(np.load(tmp_path / "f.npy"), here)
