@@ -28,6 +28,7 @@ nav:
   - Beliefs: beliefs.md
   - Rendering: rendering.md
   - Baselines and results: baselines.md
+  - Experiments: experiments.md
   - Leaderboard: leaderboard.md
   - Performance: performance.md
   - API reference: api.md

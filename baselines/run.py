@@ -101,6 +101,34 @@ def make_run_config(task: str, task_overrides: dict[str, Any], algo: str, cfg: A
     }
 
 
+def new_run(task: str, task_overrides: dict[str, Any], algo: str, algo_overrides: dict[str, Any],
+            seeds: list[int], total_steps: int, eval_every: int | None = None, eval_episodes: int = 100,
+            placement: Any = None) -> tuple[dict[str, Any], Any, Setup]:
+    """``(run_cfg, env, setup)`` of a new run, shared by ``swarm-bench train`` and experiments.
+
+    Validates the overrides (``ValueError`` naming the key), builds the (belief-wrapped
+    where the algorithm needs it) task and the training :class:`Setup` for
+    ``total_steps`` env steps per seed, optionally spread over ``placement``
+    (:func:`.train.with_placement`); ``eval_every`` defaults to about 10 evaluations.
+    """
+    from swarm_bench.baselines.config import ALGORITHMS, algo_config
+    from swarm_bench.baselines.driver import default_eval_every
+    from swarm_bench.baselines.train import with_placement
+
+    check_algo(algo)
+    spec = resolve(task)
+    cfg = algo_config(algo, algo_overrides)
+    belief = ALGORITHMS[algo][2]
+    env = swarm_bench.make(spec.task_id, belief=belief, **task_overrides)
+    setup = make_setup(env, algo, cfg, total_steps)
+    if placement is not None:
+        setup = with_placement(setup, placement)
+    eval_every = eval_every or default_eval_every(total_steps)
+    run_cfg = make_run_config(spec.task_id, task_overrides, algo, cfg, seeds, total_steps, eval_every,
+                              eval_episodes, belief, setup)
+    return run_cfg, env, setup
+
+
 def read_run_config(run_dir: str | os.PathLike) -> dict[str, Any]:
     """Parse ``run_dir/config.json``; ``ValueError`` when missing or malformed."""
     path = Path(run_dir) / "config.json"

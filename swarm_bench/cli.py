@@ -18,6 +18,7 @@ _COMMANDS = {
     "train": ("swarm_bench.train_cli", "train a baseline on a task"),
     "eval": ("swarm_bench.eval_cli", "evaluate a run directory or a scripted policy"),
     "render": ("swarm_bench.render_cli", "write a video, GIF or PNG strip of a trained or scripted policy"),
+    "experiment": ("swarm_bench.experiment_cli", "run and report experiment grids (experiments/*.toml)"),
     "leaderboard": ("swarm_bench.leaderboard.cli", "validate, submit, verify and build leaderboard entries"),
 }
 

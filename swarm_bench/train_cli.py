@@ -133,11 +133,8 @@ def prepare(args: argparse.Namespace):
     """Validate a new run's arguments; returns ``(run_dir, run_cfg, env, setup)``."""
     import jax
 
-    import swarm_bench
-    from swarm_bench.baselines.config import ALGORITHMS, algo_config
-    from swarm_bench.baselines.driver import default_eval_every
-    from swarm_bench.baselines.run import make_run_config
-    from swarm_bench.baselines.train import make_setup, with_placement
+    from swarm_bench.baselines.config import algo_config
+    from swarm_bench.baselines.run import new_run
     from swarm_bench.core.config import parse_cli_overrides
     from swarm_bench.registry import resolve
 
@@ -145,15 +142,10 @@ def prepare(args: argparse.Namespace):
         args.steps = DEFAULT_STEPS_CPU if jax.default_backend() == "cpu" else DEFAULT_STEPS_ACCEL
     spec = resolve(args.task)
     task_ov, algo_ov = split_overrides(spec.task_id, parse_cli_overrides(args.overrides), args.algo)
-    cfg = algo_config(args.algo, algo_ov)
-    belief = ALGORITHMS[args.algo][2]
-    env = swarm_bench.make(spec.task_id, belief=belief, **task_ov)
-    setup = make_setup(env, args.algo, cfg, args.steps)
     seeds = list(range(args.seed, args.seed + args.seeds))
-    setup = with_placement(setup, _placement(args, cfg.num_envs, len(seeds)))
-    eval_every = args.eval_every or default_eval_every(args.steps)
-    run_cfg = make_run_config(spec.task_id, task_ov, args.algo, cfg, seeds, args.steps, eval_every,
-                              args.eval_episodes, belief, setup)
+    placement = _placement(args, algo_config(args.algo, algo_ov).num_envs, len(seeds))
+    run_cfg, env, setup = new_run(spec.task_id, task_ov, args.algo, algo_ov, seeds, args.steps,
+                                  args.eval_every, args.eval_episodes, placement)
     stamp = time.strftime("%Y%m%d-%H%M%S")
     run_dir = Path(args.out) if args.out else Path("runs") / f"{spec.task_id}-{args.algo}-{stamp}"
     # Where it ran, for the record (not part of the config hash: placement never changes

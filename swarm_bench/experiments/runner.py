@@ -1,0 +1,142 @@
+"""Run every cell of a :class:`~.spec.Plan`, resumably, into one output directory.
+
+Layout of ``OUT``::
+
+    plan.json             the validated plan (what the report reads)
+    runs/<run_id>/        one ordinary run directory per distinct cell (swarm-bench train's
+                          layout); all seeds of the cell train vmapped in this one run
+    runs/<run_id>/experiment_done.json   written atomically when the run finished
+    jax-cache/            JAX's persistent compilation cache (unless --cache-dir)
+
+What makes a rerun cheap:
+
+- a finished cell (``experiment_done.json`` naming its run id) is skipped;
+- an interrupted cell (``config.json`` but no marker) continues from its newest checkpoint
+  through :func:`swarm_bench.baselines.driver.resume_run`, so its numbers are those of an
+  uninterrupted run;
+- identical cells of different experiments share one run directory (one training);
+- cells run in an order that keeps those of one task and algorithm together, and every
+  compiled program goes to the persistent compilation cache, so a second process (a
+  resume, a rerun after adding seeds elsewhere) loads it instead of compiling again.
+"""
+
+from __future__ import annotations
+
+import json
+import time
+from collections.abc import Callable
+from pathlib import Path
+from typing import Any
+
+from swarm_bench.core.io import atomic_write_json
+from swarm_bench.experiments.spec import Cell, Plan
+
+DONE_NAME = "experiment_done.json"
+
+
+def enable_compilation_cache(cache_dir: str | Path) -> Path:
+    """Point JAX's persistent compilation cache at ``cache_dir`` (created if needed).
+
+    Programs that took at least 0.5 s to compile are kept; the cache is keyed by the
+    program and the jax/XLA versions, so a stale entry is never used.
+    """
+    import jax
+
+    path = Path(cache_dir).absolute()
+    path.mkdir(parents=True, exist_ok=True)
+    jax.config.update("jax_compilation_cache_dir", str(path))
+    jax.config.update("jax_persistent_cache_min_compile_time_secs", 0.5)
+    return path
+
+
+def run_dir_of(out: Path, run_id: str) -> Path:
+    """Run directory of ``run_id`` inside the experiment output ``out``."""
+    return Path(out) / "runs" / run_id
+
+
+def status(out: Path, run_id: str) -> str:
+    """``"done"``, ``"partial"`` (started, not finished) or ``"todo"``."""
+    d = run_dir_of(out, run_id)
+    try:
+        if json.loads((d / DONE_NAME).read_text()).get("run_id") == run_id:
+            return "done"
+    except (OSError, ValueError, AttributeError):
+        pass
+    return "partial" if (d / "config.json").is_file() else "todo"
+
+
+def ordered_runs(plan: Plan) -> list[tuple[str, Cell]]:
+    """Distinct runs ``(run_id, first cell)``, grouped by task, algorithm and rule set.
+
+    Runs of one task and algorithm build the same kind of program, so keeping them
+    adjacent keeps the in-process caches (compiled steps, evaluators) warm.
+    """
+    runs = [(rid, cells[0]) for rid, cells in plan.runs().items()]
+    return sorted(runs, key=lambda rc: (rc[1].task, rc[1].algo, rc[1].rules, rc[0]))
+
+
+def write_plan(out: Path, plan: Plan) -> None:
+    """Write ``out/plan.json``; an existing plan must list the same runs (same grid)."""
+    out.mkdir(parents=True, exist_ok=True)
+    path = out / "plan.json"
+    new = plan.to_json()
+    if path.is_file():
+        try:
+            old = json.loads(path.read_text())
+        except ValueError:
+            old = {}
+        old_ids = sorted({c["run_id"] for c in old.get("cells", [])})
+        new_ids = sorted({c["run_id"] for c in new["cells"]})
+        if old_ids and old_ids != new_ids:
+            raise ValueError(f"{out} holds the runs of another experiment grid ({len(old_ids)} runs; "
+                             f"this file gives {len(new_ids)}, differing); use another --out, or the same "
+                             "file and budget")
+    atomic_write_json(path, new)
+
+
+def run_plan(plan: Plan, out: str | Path, progress: bool = True, log: Callable[[str], Any] = print,
+             cache_dir: str | Path | None = None) -> dict[str, int]:
+    """Train every run of ``plan`` not yet finished; returns counts of what happened.
+
+    ``{"runs": N, "skipped": finished before, "resumed": continued, "started": new}``.
+    Each run's own progress bar shows its env steps; one line per run shows where the
+    whole grid stands (runs done / total, elapsed, an estimate of what is left).
+    """
+    from swarm_bench.baselines.driver import resume_run, start_run
+    from swarm_bench.baselines.run import new_run
+
+    out = Path(out)
+    write_plan(out, plan)
+    enable_compilation_cache(cache_dir if cache_dir is not None else out / "jax-cache")
+    runs = ordered_runs(plan)
+    counts = {"runs": len(runs), "skipped": 0, "resumed": 0, "started": 0}
+    todo_steps = {rid: cell.env_steps * len(cell.seeds) for rid, cell in runs if status(out, rid) != "done"}
+    total_steps, done_steps, t0 = sum(todo_steps.values()), 0, time.time()
+    for i, (rid, cell) in enumerate(runs, 1):
+        st = status(out, rid)
+        where = f"[{i}/{len(runs)}] {cell.task} {cell.algo} ({cell.rules}; {cell.experiment}: {cell.variant})"
+        if st == "done":
+            counts["skipped"] += 1
+            log(f"{where}: done before, skipped")
+            continue
+        elapsed = time.time() - t0
+        left = elapsed / max(done_steps, 1) * (total_steps - done_steps) / 60
+        eta = f", about {left:.1f} min left" if done_steps else ""
+        log(f"{where}: {'resuming' if st == 'partial' else 'starting'} "
+            f"({done_steps:,}/{total_steps:,} env steps of this session done{eta})")
+        d = run_dir_of(out, rid)
+        if st == "partial":
+            resume_run(d, progress=progress, log=log)
+            counts["resumed"] += 1
+        else:
+            run_cfg, env, setup = new_run(cell.task, dict(cell.task_overrides), cell.algo,
+                                          dict(cell.algo_overrides), list(cell.seeds), cell.env_steps,
+                                          cell.eval_every, cell.eval_episodes)
+            run_cfg["experiment_run_id"] = rid
+            start_run(d, run_cfg, env, setup, progress=progress, log=log)
+            counts["started"] += 1
+        atomic_write_json(d / DONE_NAME, {"run_id": rid, "finished": time.strftime("%Y-%m-%dT%H:%M:%S%z")})
+        done_steps += todo_steps[rid]
+    log(f"experiment: {counts['runs']} runs ({counts['skipped']} already done, {counts['resumed']} resumed, "
+        f"{counts['started']} started) in {time.time() - t0:.0f} s -> {out}")
+    return counts

@@ -1,0 +1,169 @@
+"""Experiment files, the resumable grid driver and its report (swarm_bench.experiments)."""
+
+from __future__ import annotations
+
+import json
+import os
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from swarm_bench.cli import main
+from swarm_bench.experiments import load_plan
+from swarm_bench.experiments.runner import DONE_NAME, run_dir_of, status
+from swarm_bench.stats import iqm
+
+ROOT = Path(__file__).resolve().parents[1]
+
+TINY = """
+format = "swarm-bench-experiment-v1"
+title = "smoke"
+seeds = 2
+env_steps = 64
+eval_episodes = 3
+eval_every = 32
+tasks = ["catmouse-grid"]
+rules = ["swarm"]
+algorithms = ["ippo"]
+[algo_overrides]
+num_envs = 4
+num_steps = 8
+num_minibatches = 1
+update_epochs = 1
+hidden_layers = 1
+hidden_size = 8
+chunk_updates = 1
+[aliases.catmouse-grid]
+targets = "n_mice"
+[[experiment]]
+name = "mice"
+base = { grid_size = 3 }
+variants = [{ targets = 2 }, { targets = 3 }]
+labels = ["2 mice", "3 mice"]
+[[claim]]
+text = "more mice, more return"
+x = { variant = "3 mice" }
+y = { variant = "2 mice" }
+"""
+
+
+def write(tmp_path: Path, text: str, name: str = "e.toml") -> Path:
+    p = tmp_path / name
+    p.write_text(text)
+    return p
+
+
+def test_paper_file_expands_to_the_papers_grid():
+    plan = load_plan(ROOT / "experiments" / "paper.toml")
+    assert [e.name for e in plan.experiments] == ["agents", "complexity", "communication"]
+    # 2 tasks x 2 rule sets x 3 variants x (5 algorithms, 5, 2); Tables 1 and 2 share a cell.
+    assert len(plan.cells) == 2 * 2 * 3 * (5 + 5 + 2)
+    assert len(plan.runs()) == len(plan.cells) - 2 * 2 * 5
+    by = {(c.experiment, c.task, c.rules, c.variant, c.algo): c for c in plan.cells}
+    two = by[("agents", "catmouse-grid-v0", "swarm", "2 agents", "ppo-joint")]
+    same = by[("complexity", "catmouse-grid-v0", "swarm", "grid 4, 6 targets", "ppo-joint")]
+    assert two.run_id == same.run_id
+    want = {"grid_size": 4, "n_cats": 2, "n_mice": 6, "obs_radius": 1, "comm_radius": 1}
+    assert dict(two.task_overrides) == want
+    paper = dict(by[("agents", "lumberjacks-grid-v0", "paper-code", "4 agents", "ppo")].task_overrides)
+    assert paper["rules"] == "paper-code" and paper["max_steps"] == 50 and paper["n_agents"] == 4
+    comm = dict(by[("communication", "catmouse-grid-v0", "swarm", "comm 2 (obs 2)", "ippo")].task_overrides)
+    assert (comm["comm_radius"], comm["obs_radius"], comm["grid_size"], comm["n_mice"]) == (2, 2, 5, 8)
+    assert {c.algo for c in plan.cells if c.experiment == "communication"} == {"ippo", "ippo-belief"}
+    assert all(c.seeds == tuple(range(10)) and c.env_steps == 1_500_000 for c in plan.cells)
+    assert len(plan.claims) == 5 and plan.claims[3].metric == "auc"
+    quick = load_plan(ROOT / "experiments" / "paper.toml", seeds=2, env_steps=1000)
+    assert all(c.seeds == (0, 1) and c.env_steps == 1000 for c in quick.cells)
+
+
+@pytest.mark.parametrize("edit,message", [
+    (("seeds = 2", "seedz = 2"), r"unknown key 'seedz'; valid keys: "),
+    (('algorithms = ["ippo"]', 'algorithms = ["ipo"]'), r"algorithms: unknown algorithm 'ipo'; choose from"),
+    (('tasks = ["catmouse-grid"]', 'tasks = ["mice"]'), r"tasks: unknown task 'mice'"),
+    (("{ targets = 3 }", "{ n_mouse = 3 }"), r"experiment 'mice', task catmouse-grid, rules swarm, variant "
+                                            r"'3 mice': catmouse-grid-v0: unknown key 'n_mouse'.*Valid keys: "
+                                            r"grid_size, n_cats, n_mice"),
+    (("{ targets = 3 }", "{ targets = 30 }"), r"variant '3 mice': .*exceeds the 9 cells"),
+    (('y = { variant = "2 mice" }', 'y = { algo = "ippo" }'), r"claim 1: x and y must select on the same"),
+    (('format = "swarm-bench-experiment-v1"', 'format = "v0"'), r"format must be 'swarm-bench-experiment-v1"),
+    (("num_envs = 4", "num_env = 4"), r"ippo: unknown key 'num_env'"),
+    (('name = "mice"', 'name = "Mice!"'), r"experiment 1: name must match"),
+])
+def test_bad_experiment_files_fail_with_one_line_naming_the_place(tmp_path, edit, message):
+    path = write(tmp_path, TINY.replace(*edit))
+    with pytest.raises(ValueError, match=message) as exc:
+        load_plan(path)
+    assert "\n" not in str(exc.value) and str(path) in str(exc.value)
+
+
+def _cli(*args: str, cwd: Path) -> subprocess.CompletedProcess:
+    """``swarm-bench ARGS`` in a fresh process (its own JAX compilation cache setting).
+
+    XLA's backend optimisation is off: it halves the compile time that dominates these tiny
+    runs (38 s instead of 83 s for the first run on a loaded 2-core CPU); this test checks
+    the driver's bookkeeping, and compares numbers only between runs made the same way.
+    """
+    flags = f"{os.environ.get('XLA_FLAGS', '')} --xla_backend_optimization_level=0".strip()
+    env = dict(os.environ, JAX_PLATFORMS="cpu", XLA_FLAGS=flags)
+    return subprocess.run([sys.executable, "-m", "swarm_bench.cli", *args], cwd=cwd, env=env,
+                          capture_output=True, text=True, timeout=300)
+
+
+def test_driver_runs_resumes_and_reports_a_two_cell_grid_on_cpu(tmp_path):
+    path = write(tmp_path, TINY)
+    out = tmp_path / "out"
+    plan = load_plan(path)
+    (ra, a), (rb, b) = plan.runs().items()
+    first = _cli("experiment", "run", str(path), "--out", str(out), "--no-progress", cwd=tmp_path)
+    assert first.returncode == 0, first.stderr[-3000:]
+    assert "[1/2]" in first.stdout and "[2/2]" in first.stdout and "2 started" in first.stdout
+    assert status(out, ra) == status(out, rb) == "done"
+    assert any((out / "jax-cache").iterdir())  # the persistent compilation cache was written
+    for rid, n_mice in ((ra, 2), (rb, 3)):
+        cfg = json.loads((run_dir_of(out, rid) / "config.json").read_text())
+        assert cfg["seeds"] == [0, 1] and cfg["task_params"]["n_mice"] == n_mice and cfg["num_updates"] == 2
+
+    # Interrupt one run after its first update: drop its last checkpoint and its marker.
+    d = run_dir_of(out, ra)
+    ckpts = sorted((d / "checkpoints").iterdir())
+    final = ckpts[-1].read_bytes()
+    ckpts[-1].unlink()
+    (d / DONE_NAME).unlink()
+    mtime_b = (run_dir_of(out, rb) / "config.json").stat().st_mtime_ns
+    again = _cli("experiment", "run", str(path), "--out", str(out), "--no-progress", cwd=tmp_path)
+    assert again.returncode == 0, again.stderr[-3000:]
+    assert "1 already done, 1 resumed, 0 started" in again.stdout
+    assert ckpts[-1].read_bytes() == final  # resumed to the same bytes as the uninterrupted run
+    assert (run_dir_of(out, rb) / "config.json").stat().st_mtime_ns == mtime_b
+
+    assert main(["experiment", "report", str(out)]) == 0
+    md = (out / "report" / "report.md").read_text()
+    summary = json.loads((out / "report" / "summary.json").read_text())
+    assert summary["runs_done"] == summary["runs"] == 2
+    rows = {r["variant"]: r for r in summary["tables"][0]["rows"]}
+    # The table's IQM is recomputed here from the raw evaluation episodes of the final step.
+    for label, rid in (("2 mice", ra), ("3 mice", rb)):
+        hist = [json.loads(x) for x in (run_dir_of(out, rid) / "eval_history.jsonl").read_text().splitlines()]
+        last = max(h["step"] for h in hist)
+        per_seed = [np.mean(h["metrics"]["team_return"]) for h in hist if h["step"] == last]
+        assert last == 64 and len(per_seed) == 2
+        got = rows[label]["final"]
+        assert got["iqm"] == pytest.approx(iqm(np.array(per_seed)))
+        assert got["ci"][0] <= got["iqm"] <= got["ci"][1]
+        assert f"| {label} | {got['iqm']:.1f} [" in md
+    claim = summary["claims"][0]["rows"]
+    assert len(claim) == 1 and 0.0 <= claim[0]["p"] <= 1.0 and claim[0]["verdict"] in (
+        "holds", "reversed", "not settled")
+    assert "| more mice, more return | final |" in md
+    png = out / "report" / "figures" / "mice-catmouse-grid-v0-swarm.png"
+    assert png.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n" and "figures/mice-catmouse-grid-v0-swarm.png" in md
+
+
+def test_cli_reports_bad_input_in_one_line(tmp_path, capsys):
+    assert main(["experiment", "run", str(tmp_path / "none.toml"), "--out", str(tmp_path / "o")]) == 2
+    assert "none.toml: no such experiment file" in capsys.readouterr().err
+    assert main(["experiment", "report", str(tmp_path)]) == 2
+    assert "has no plan.json" in capsys.readouterr().err
