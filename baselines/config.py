@@ -7,8 +7,11 @@ in ``baselines/configs/<algo>.toml`` (read by :func:`algo_config`), and command-
 Paper values (see ``docs``/the paper, Section 2): 2 hidden layers of 128 tanh units for
 PPO/IPPO, one layer of 64 for MAPPO, entropy coefficient 0.1, clip 0.2, gamma 0.99,
 GAE lambda 0.95, 4 epochs (MAPPO 15). The paper trained one episode at a time; we
-collect ``num_envs x num_steps`` transitions per update instead, and use lr 3e-4 for
-all algorithms (the paper's 1e-4 for IPPO learnt slower per env step in our tests).
+collect ``num_envs x num_steps`` transitions per update instead. Learning rates (the
+``configs/*.toml`` files, which override the class default below): 3e-4 for PPO and
+PPO-joint (the paper's code), 5e-4 for IPPO and IPPO-Belief (the paper's code used 1e-4,
+which learnt slower per env step with our batched updates), 5e-4 annealed linearly to 0
+for MAPPO (the paper's code: 5e-4, decaying).
 
 Deviation: the paper's entropy coefficient 0.1 is kept for categorical heads
 (``ent_coef``); diagonal-Gaussian heads use ``ent_coef_continuous`` = 0.01. A Gaussian's
