@@ -2,8 +2,8 @@
 # The README's test command: on a fresh machine, installs everything the test suite needs
 # and runs all of it. .ci/run calls exactly this script.
 #
-#   1. Debian's chromium + chromium-driver for the leaderboard page test (only when missing;
-#      as root or through sudo). Without them the browser test fails: it is never skipped.
+#   1. Debian's chromium + chromium-driver (leaderboard page test) and libosmesa6 (software
+#      OpenGL for rendering), only when missing, as root or through sudo.
 #   2. A fresh virtualenv .venv-test (never the Quickstart's .venv) with the exact, hashed
 #      lock requirements/dev.lock (what our numbers were measured with), then this checkout
 #      in editable mode without dependencies (everything came from the lock).
@@ -11,16 +11,22 @@
 set -euo pipefail
 cd "$(dirname "$0")/.."
 
-if ! command -v chromium >/dev/null || ! command -v chromedriver >/dev/null; then
-    echo "scripts/test.sh: installing Debian's chromium and chromium-driver for the browser test" >&2
+# Debian packages the suite needs: chromium + chromium-driver (the leaderboard page test)
+# and libosmesa6 (MuJoCo's software OpenGL: rendering tests, OSMesa fallback). Installed only
+# when missing; without them those tests fail, they are never skipped.
+missing=()
+for pkg in chromium chromium-driver libosmesa6; do
+    dpkg -s "$pkg" >/dev/null 2>&1 || missing+=("$pkg")
+done
+if [ ${#missing[@]} -gt 0 ]; then
+    echo "scripts/test.sh: installing Debian packages: ${missing[*]}" >&2
     if [ "$(id -u)" = 0 ]; then SUDO=""; elif command -v sudo >/dev/null; then SUDO="sudo"; else
-        echo "scripts/test.sh: error: chromium/chromedriver missing and no root or sudo to install them;" \
-             "install Debian's 'chromium' and 'chromium-driver' packages, then rerun" >&2
+        echo "scripts/test.sh: error: ${missing[*]} missing and no root or sudo to install them;" \
+             "install them with apt-get, then rerun" >&2
         exit 1
     fi
     $SUDO apt-get update -qq
-    DEBIAN_FRONTEND=noninteractive $SUDO apt-get install -y -qq --no-install-recommends \
-        chromium chromium-driver >/dev/null
+    DEBIAN_FRONTEND=noninteractive $SUDO apt-get install -y -qq --no-install-recommends "${missing[@]}" >/dev/null
 fi
 
 VENV=.venv-test
