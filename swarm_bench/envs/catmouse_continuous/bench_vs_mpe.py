@@ -18,12 +18,8 @@ from __future__ import annotations
 import argparse
 import copy
 import datetime
-import functools
-import importlib.util
-import os
 import sys
 import time
-import types
 
 import jax
 import jax.numpy as jnp
@@ -128,6 +124,7 @@ def bench_stages(n_cats: int, n_mice: int, batch: int, steps: int, reps: int) ->
     # The full env step (what users call), for comparison with "+graph".
     # Physics-only A/B of model options (same scan as "physics").
     import mujoco
+
     from swarm_bench._mjx import mjx
 
     for label, edit in (("physics, constraint stage on", lambda m: setattr(
@@ -158,22 +155,12 @@ def bench_stages(n_cats: int, n_mice: int, batch: int, steps: int, reps: int) ->
     return out
 
 
-@functools.lru_cache(maxsize=1)
 def _import_simple_tag():
     """``SimpleTagMPE`` without running jaxmarl's package ``__init__`` files."""
-    spec = importlib.util.find_spec("jaxmarl")
-    if spec is None:
-        raise ImportError("jaxmarl is not installed")
-    root = list(spec.submodule_search_locations)[0]
-    for name, sub in (("jaxmarl", ""), ("jaxmarl.environments", "environments"),
-                      ("jaxmarl.environments.mpe", os.path.join("environments", "mpe"))):
-        if name not in sys.modules:
-            mod = types.ModuleType(name)
-            mod.__path__ = [os.path.join(root, sub)]
-            sys.modules[name] = mod
-    from jaxmarl.environments.mpe.simple_tag import SimpleTagMPE
+    from swarm_bench.compat import import_skipping_inits
 
-    return SimpleTagMPE
+    hint = "the MPE comparison needs jaxmarl: pip install --no-deps jaxmarl==0.2.0 jaxtyping wadler-lindig"
+    return import_skipping_inits("jaxmarl.environments.mpe.simple_tag", hint).SimpleTagMPE
 
 
 def bench_mpe(n_cats: int, n_mice: int, batch: int, steps: int, reps: int) -> float:
