@@ -110,7 +110,7 @@ def test_hostile_method_name_is_literal_text(page):
 
 
 def test_header_click_sorts_numerically_both_ways(page):
-    col = _header_index(page, "Env steps / seed")
+    col = _header_index(page, "Env steps / seed (all tasks)")
     _click_header(page, col)
     asc = [int(v) for v in _column(page, col)]
     # Numeric order: 9000 < 500000 (text order would put "9000" last).

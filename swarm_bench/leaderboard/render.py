@@ -192,7 +192,7 @@ def render_markdown(board: Board, entries: Sequence[Mapping[str, Any]]) -> str:
     lines = [f"# Leaderboard {escape_markdown(board.name)} (version {board.version})", "",
              escape_markdown(board.description), "", escape_markdown(_stats_note(board)), ""]
     head = ["Rank", "Method", "Tier", "Aggregate IQM [95% CI]", *[escape_markdown(t) for t in task_ids],
-            "Env steps / seed", "Seeds", "P(> leader) [95% CI]"]
+            "Env steps / seed (all tasks)", "Seeds", "P(> leader) [95% CI]"]
     ranked, unverified = split_entries(entries)
     lines += _markdown_table(head, ranked, task_ids)
     if unverified:
@@ -293,7 +293,8 @@ def render_html(board: Board, entries: Sequence[Mapping[str, Any]], images: Mapp
     csp = (f"default-src 'none'; img-src data:; style-src {_csp_hash(style)}; "
            f"script-src {_csp_hash(script)}; base-uri 'none'; form-action 'none'")
     heads = [("Rank", "number"), ("Method", "text"), ("Tier", "text"), ("Aggregate IQM [95% CI]", "number"),
-             *[(t, "number") for t in board.task_ids], ("Env steps / seed", "number"), ("Seeds", "number"),
+             *[(t, "number") for t in board.task_ids], ("Env steps / seed (all tasks)", "number"),
+             ("Seeds", "number"),
              ("P(> leader) [95% CI]", "number")]
     thead = "".join(f'<th scope="col" data-type="{k}"><button type="button">{escape_html(h)}</button></th>'
                     for h, k in heads)
