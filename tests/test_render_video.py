@@ -3,6 +3,10 @@ load_policy as a callable, the adapters' render modes and RecordVideo."""
 
 from __future__ import annotations
 
+import os
+import subprocess
+import sys
+
 import gymnasium
 import jax
 import numpy as np
@@ -151,3 +155,19 @@ def test_record_video_without_moviepy_writes_each_triggered_episode(tmp_path):
     env.close()
     assert sorted(p.name for p in tmp_path.glob("*.mp4")) == ["cm-episode-0.mp4", "cm-episode-2.mp4"]
     assert len(read_video(tmp_path / "cm-episode-0.mp4")) == 5  # reset frame + 4 steps
+
+
+def test_human_mode_with_a_display_draws_each_step_into_a_matplotlib_figure():
+    # A display is claimed, but matplotlib draws off screen (Agg), so this runs headless.
+    code = ("import warnings, gymnasium, numpy as np, swarm_bench\n"
+            "warnings.simplefilter('ignore')\n"
+            "from swarm_bench.rendering import render\n"
+            "env = gymnasium.make('swarm_bench/CatMouseGrid-v0', render_mode='human')\n"
+            "env.reset(seed=0); env.step(env.action_space.sample())\n"
+            "u = env.unwrapped\n"
+            "shown = np.asarray(u._window._image.get_array())\n"
+            "print('SAME', np.array_equal(shown, render(u.env, u._state)[0]))\n"
+            "env.close(); print('CLOSED', u._window is None)\n")
+    env = dict(os.environ, DISPLAY=":99", MPLBACKEND="agg")
+    out = subprocess.run([sys.executable, "-c", code], env=env, capture_output=True, text=True, timeout=300)
+    assert "SAME True" in out.stdout and "CLOSED True" in out.stdout, out.stdout + out.stderr[-2000:]
