@@ -86,7 +86,7 @@ class ArenaRenderer:
             pass
 
     def frame(self, qpos: np.ndarray, agent_pos: np.ndarray, target_active: np.ndarray,
-              comm: np.ndarray, components: np.ndarray) -> np.ndarray:
+              comm: np.ndarray, components: np.ndarray, mocap_pos: np.ndarray | None = None) -> np.ndarray:
         """``[size, size, 3]`` uint8 image of one state.
 
         Args:
@@ -95,10 +95,14 @@ class ArenaRenderer:
             target_active: ``[n_mice]`` bool; inactive (caught) mice are drawn grey.
             comm: ``[n, n]`` bool communication adjacency.
             components: ``[n]`` int component labels.
+            mocap_pos: ``[nmocap, 3]`` positions of the scene's mocap bodies (m), from the
+                env's optional ``mocap_pos(state)``; None leaves the model's defaults.
         """
         m, d = self.model, self.data
         self._ctx.make_current()
         d.qpos[:] = qpos
+        if mocap_pos is not None:
+            d.mocap_pos[:] = mocap_pos
         mujoco.mj_kinematics(m, d)
         mujoco.mj_camlight(m, d)
         ok = self._mouse_geoms >= 0

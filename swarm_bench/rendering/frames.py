@@ -44,7 +44,9 @@ class HostTrajectory:
     ``agent_pos [T, n, 2]``, ``target_pos [T, m, 2]``, ``target_active [T, m]``,
     ``target_value [T, m]``, ``comm [T, n, n]``, ``components [T, n]``, ``t [T]``,
     ``team_return [T]`` (NaN when no rewards were given), ``qpos [T, nq]`` (MuJoCo tasks)
-    and ``belief`` (the belief pytree with a leading ``T``, belief-wrapped envs).
+    and ``belief`` (the belief pytree with a leading ``T``, belief-wrapped envs), and
+    ``mocap_pos [T, nmocap, 3]`` for MuJoCo tasks whose env implements
+    ``mocap_pos(state)`` (bodies placed per episode, e.g. obstacles).
     """
 
     t: np.ndarray
@@ -57,6 +59,7 @@ class HostTrajectory:
     team_return: np.ndarray
     qpos: np.ndarray | None = None
     belief: Any = None
+    mocap_pos: np.ndarray | None = None
 
 
 def is_belief_env(env) -> bool:
@@ -92,10 +95,14 @@ def _prep_fn(env):
     """Jitted ``[T]``-vmapped locality view + communication graph of ``env`` (cached per env)."""
     fn = _PREP.get(env)
     if fn is None:
+        inner = getattr(env, "unwrapped", env)
+        mocap = getattr(inner, "mocap_pos", None)
+
         def one(state):
             v = env.locality_view(state)
             info = locality_info(v.agent_pos, env.comm_radius, env.metric)
-            return v, info["comm"], info["components"]
+            m = mocap(getattr(state, "inner", state)) if callable(mocap) else None
+            return v, info["comm"], info["components"], m
 
         fn = jax.jit(jax.vmap(one))
         _PREP[env] = fn
@@ -127,14 +134,15 @@ def team_returns(t: np.ndarray, rewards) -> np.ndarray:
 def to_host(env, states, rewards=None) -> tuple[HostTrajectory, bool]:
     """Compute everything the frames show for ``states`` (one or ``[T]``-stacked)."""
     traj, single = stack_states(env, states)
-    view, comm, comps = jax.device_get(_prep_fn(env)(traj))
+    view, comm, comps, mocap = jax.device_get(_prep_fn(env)(traj))
     t = np.asarray(jax.device_get(traj.t)).astype(np.int64)
     inner = traj.inner if is_belief_env(env) else traj
     qpos = np.asarray(jax.device_get(inner.qpos)) if hasattr(inner, "qpos") else None
     belief = jax.device_get(traj.belief.b) if is_belief_env(env) else None
     host = HostTrajectory(t, np.asarray(view.agent_pos), np.asarray(view.target_pos),
                           np.asarray(view.target_active, bool), np.asarray(view.target_value),
-                          np.asarray(comm, bool), np.asarray(comps), team_returns(t, rewards), qpos, belief)
+                          np.asarray(comm, bool), np.asarray(comps), team_returns(t, rewards), qpos, belief,
+                          None if mocap is None else np.asarray(mocap))
     return host, single
 
 
@@ -179,7 +187,7 @@ class Painter:
         """``[size, size, 3]``: the task drawn at frame ``k``."""
         if self._arena is not None:
             return self._arena.frame(h.qpos[k], h.agent_pos[k], h.target_active[k], h.comm[k],
-                                     h.components[k])
+                                     h.components[k], None if h.mocap_pos is None else h.mocap_pos[k])
         from swarm_bench.rendering.grid import draw_board
 
         return draw_board(self.inner, self.size, h.agent_pos[k], h.target_pos[k], h.target_active[k],
