@@ -110,9 +110,18 @@ def joint_action_space(env) -> spaces.Space:
 
 
 def global_state_space(env) -> spaces.Box:
-    """float32 ``Box`` of ``env.global_state``: the task's own if declared, else unbounded."""
+    """float32 ``Box`` of ``env.global_state``: the task's own if declared, else unbounded.
+
+    A declared space of another size than ``global_state_size`` (e.g. inherited from a
+    parent task whose global state is shorter) is an error, not silently replaced.
+    """
     declared = getattr(env, "global_state_space", None)
     if isinstance(declared, spaces.Box):
+        if declared.shape != (env.global_state_size,):
+            raise ValueError(
+                f"{env.task_id}: global_state_space has shape {declared.shape} but global_state_size "
+                f"is {env.global_state_size}; declare the task's own global_state_space (a subclass "
+                "that extends the global state must replace its parent's)")
         return declared
     return spaces.Box(-np.inf, np.inf, (env.global_state_size,), np.float32)
 

@@ -17,7 +17,7 @@ from space_bounds import UNBOUNDED
 import swarm_bench
 from swarm_bench.core.spaces import layout_box
 from swarm_bench.core.wrappers import AutoReset
-from swarm_bench.gymnasium import SwarmGymEnv, SwarmVectorEnv
+from swarm_bench.gymnasium import SwarmGymEnv, SwarmVectorEnv, global_state_space
 
 CASES = [
     ("catmouse-grid-v0", {}),
@@ -105,3 +105,11 @@ def test_layout_box():
     assert box.dtype == np.float32 and box.shape == (3,)
     with pytest.raises(ValueError, match="low <= high"):
         layout_box([(2, 1, 0)])
+
+
+def test_a_declared_global_space_of_the_wrong_size_is_an_error():
+    """E.g. a subclass task that lengthens its parent's global state but inherits its space."""
+    env = swarm_bench.make("catmouse-grid-v0")
+    env.global_state_size += 3
+    with pytest.raises(ValueError, match=r"global_state_space has shape \(37,\) but global_state_size is 40"):
+        global_state_space(env)
