@@ -12,6 +12,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 import pytest
+from test_catmouse_continuous import hand_state  # v0's hand-built states (same qpos layout)
 
 import swarm_bench
 from swarm_bench.core.wrappers import AutoReset, Batched
@@ -32,19 +33,14 @@ def env():
 
 
 def state_of(env, cats, mice_pos, obstacles=None, cat_vel=None):
-    """A hand-built state; unlisted obstacles are parked in a far corner (radius 0.15)."""
-    n, m = env.num_agents, env.n_mice
-    qpos = jnp.asarray(np.concatenate([np.asarray(cats, float), np.asarray(mice_pos, float)]).ravel(),
-                       jnp.float32)
-    vel = np.zeros((n + m, 2))
-    if cat_vel is not None:
-        vel[:n] = cat_vel
+    """v0's hand-built state plus a zero warm start and obstacles; unlisted obstacles are parked
+    in a far corner (radius 0.15)."""
+    base = hand_state(env, cats, mice_pos, cat_vel)
     obst = np.array([[3.7, 3.7 - 0.4 * k, 0.15] for k in range(env.n_obstacles)]).reshape(-1, 3)
     if obstacles is not None:
         obst[: len(obstacles)] = obstacles
-    return CatMouseContactState(jax.random.key(0), jnp.int32(0), qpos, jnp.asarray(vel.ravel(), jnp.float32),
-                                jnp.zeros_like(qpos), jnp.asarray(obst, jnp.float32),
-                                jnp.zeros((m,), jnp.float32), jnp.zeros((m,), bool))
+    return CatMouseContactState(base.key, base.t, base.qpos, base.qvel, jnp.zeros_like(base.qpos),
+                                jnp.asarray(obst, jnp.float32), base.heading, base.caught)
 
 
 def run(step, state, actions, steps):

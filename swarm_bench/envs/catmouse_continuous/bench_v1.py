@@ -109,23 +109,32 @@ def mpe_rate(n: int, m: int, batch: int, steps: int, reps: int) -> tuple[float, 
 
 
 def part_agree(a) -> None:
-    """JAX vs Warp: same resets and actions, 16 + 8, batch 64; per-step max |qpos| difference;
-    and the lax.scan check (carried final state vs a Python loop; stacked outputs non-zero?)."""
+    """JAX vs Warp: same resets and actions, 16 + 8, batch 64; per-step max |qpos| difference
+    (at ``--agree-iterations`` solver iterations); and the lax.scan check (carried final state vs
+    a Python loop; are stacked per-step outputs all zero?)."""
     n, m, b, steps = 16, 8, 64, 40
-    ej, ew = v1(n, m, "jax", b), v1(n, m, WARP, b)
+    kw = {"iterations": a.agree_iterations}
+    ej, ew = v1(n, m, "jax", b, **kw), v1(n, m, WARP, b, **kw)
     keys = jax.random.split(jax.random.key(7), b)
     sj, _ = jax.jit(jax.vmap(ej.reset))(keys)
     sw, _ = jax.jit(jax.vmap(ew.reset))(keys)
     stj, stw = jax.jit(jax.vmap(ej.step)), jax.jit(jax.vmap(ew.step))
     acts = jax.random.uniform(jax.random.key(8), (steps, b, n, 2), minval=-1.0, maxval=1.0)
-    diffs = []
+    diffs, one_step, one_step_v = [], [], []
     for t in range(steps):
+        s_from_j, _ = stw(sj, acts[t])                  # Warp's step from JAX's state: physics only
         sj, tj = stj(sj, acts[t])
         sw, tw = stw(sw, acts[t])
         diffs.append(float(jnp.max(jnp.abs(sj.qpos - sw.qpos))))
+        one_step.append(float(jnp.max(jnp.abs(sj.qpos - s_from_j.qpos))))
+        one_step_v.append(float(jnp.max(jnp.abs(sj.qvel - s_from_j.qvel))))
         if t == 0:
             emit(part="agree", reward_equal_step0=bool(jnp.all(tj.reward == tw.reward)))
-    emit(part="agree", cats=n, mice=m, batch=b, max_abs_qpos_diff_per_step=diffs,
+    emit(part="agree", one_step_max_abs_qpos_diff=max(one_step),
+         one_step_max_abs_qvel_diff=max(one_step_v),
+         one_step_median_of_step_max_qpos=sorted(one_step)[len(one_step) // 2])
+    emit(part="agree", cats=n, mice=m, batch=b, iterations=a.agree_iterations,
+         max_abs_qpos_diff_per_step=diffs,
          caught_equal_final=bool(jnp.all(sj.caught == sw.caught)))
     s0, _ = jax.jit(jax.vmap(ew.reset))(keys)
 
@@ -150,22 +159,20 @@ def _loop(step, s, acts):
 
 
 def part_sound(a) -> None:
-    """Soundness under Warp: 16 + 8 (all four action sequences) and 64 + 32 (bang), batch 1024."""
-    for (n, m), pols in (((16, 8), ("bang", "greedy", "pile", "random")), ((64, 32), ("bang", "pile"))):
+    """Soundness under Warp: 16 + 8 (bang, greedy, pile) and 64 + 32 (bang), ``--sound-batch`` envs."""
+    for (n, m), pols in (((16, 8), ("bang", "greedy", "pile")), ((64, 32), ("bang",))):
         env = v1(n, m, WARP, 1024)
         for pol in pols:
             emit(part="sound", cats=n, mice=m, **measure(env, pol, a.sound_batch, 200))
 
 
-SETTINGS = (
-    {}, {"substeps": 2}, {"substeps": 2, "contact_refsafe": False},
-    {"solver": "CG"}, {"iterations": 2}, {"contact_margin": 0.0}, {"substeps": 3},
-)
+SETTINGS = ({}, {"substeps": 2}, {"substeps": 3}, {"solver": "CG"}, {"iterations": 2},
+            {"contact_margin": 0.0})
 
 
 def part_settings(a) -> None:
     """What each solver/step setting costs (16 + 8 and 32 + 16, Warp) and what soundness it gives."""
-    for (n, m), b in (((16, 8), 32768 // DIV), ((32, 16), 16384 // DIV)):
+    for (n, m), b in (((16, 8), 32768 // DIV),):
         for kw in SETTINGS:
             env = v1(n, m, WARP, b, **kw)
             rate = env_rate(env, b, a.steps, a.reps)
@@ -180,9 +187,36 @@ def part_settings(a) -> None:
     from swarm_bench._mjx import mjx
     for per_env in (40, 200):
         kw = {"naconmax": per_env * b, "njmax": per_env} if env.impl == "warp" else {}
-        env._data0 = mjx.make_data(env.mjx_model, impl=env.impl, **kw)
+        model = env.mj_model if env.impl == "warp" else env.mjx_model    # Warp wants an MjModel
+        env._data0 = mjx.make_data(model, impl=env.impl, **kw)
         emit(part="settings", cats=16, mice=8, batch=b, settings={"contacts_per_env": per_env},
              rate=env_rate(env, b, a.steps, a.reps))
+
+
+def part_raw(a) -> None:
+    """Raw vmapped ``mjx.step`` on v1's model (16 + 8, batch 32768): Data carried through the scan
+    (built once by vmap) vs rebuilt from the template every step (what the env does)."""
+    from swarm_bench._mjx import mjx
+    n, m, b = 16, 8, 32768 // DIV
+    env = v1(n, m, WARP, b)
+    s, _ = jax.jit(jax.vmap(env.reset))(jax.random.split(jax.random.key(0), b))
+    ctrl = jnp.zeros((b, env.mj_model.nu))
+    mocap = jax.vmap(env._physics_mocap)(s)
+    for mode in ("template", "carried"):
+        @jax.jit
+        def roll(qpos, mode=mode):
+            build = lambda q, mc: env._data0.replace(qpos=q, mocap_pos=mc, ctrl=ctrl[0])  # noqa: E731
+            d = jax.vmap(build)(qpos, mocap)
+            def body(d, _):
+                if mode == "template":
+                    d = jax.vmap(build)(d.qpos, mocap)
+                return jax.vmap(mjx.step, (None, 0))(env.mjx_model, d), None
+            return jax.lax.scan(body, d, None, length=a.steps)[0].qpos
+        try:
+            emit(part="raw", mode=mode, cats=n, mice=m, batch=b,
+                 physics_steps_per_s=b * a.steps / _timeit(roll, (s.qpos,), a.reps))
+        except Exception as e:  # noqa: BLE001
+            emit(part="raw", mode=mode, error=f"{type(e).__name__}: {e}"[:600])
 
 
 def part_stages(a) -> None:
@@ -256,6 +290,7 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--budget-s", type=float, default=480.0, help="stop starting new items after this")
     p.add_argument("--out", default="")
     p.add_argument("--batch-div", type=int, default=1, help="divide every batch (CPU smoke tests)")
+    p.add_argument("--agree-iterations", type=int, default=1)
     p.add_argument("--sound-batch", type=int, default=1024)
     p.add_argument("--impl", default="warp", help="implementation measured as Warp (jax: CPU smoke test)")
     a = p.parse_args(argv)
@@ -264,9 +299,9 @@ def main(argv: list[str] | None = None) -> int:
     WARP, DIV = a.impl, p_div
     emit(meta=True, device=str(jax.devices()[0].device_kind), jax=jax.__version__,
          date=datetime.datetime.now(datetime.UTC).isoformat(timespec="minutes"),
-         command=" ".join(["python -m swarm_bench.envs.catmouse_continuous.bench_v1", *sys.argv[1:]]))
-    parts = {"agree": part_agree, "sound": part_sound, "settings": part_settings, "stages": part_stages,
-             "speed": part_speed}
+         command=" ".join(["python -m", "swarm_bench.envs.catmouse_continuous.bench_v1", *sys.argv[1:]]))
+    parts = {"raw": part_raw, "agree": part_agree, "sound": part_sound, "settings": part_settings,
+             "stages": part_stages, "speed": part_speed}
     for name in a.parts.split(","):
         if time.time() - _T0 > a.budget_s:
             emit(skipped=name)

@@ -35,7 +35,6 @@ from swarm_bench.envs.catmouse_continuous.contact_scene import (
     obstacle_dz,
 )
 from swarm_bench.envs.catmouse_continuous.env import CatMouseContinuous, CatMouseContinuousConfig
-from swarm_bench.envs.catmouse_continuous.scene import SceneParams
 
 #: Candidate positions drawn per entity at reset (static-shape rejection sampling).
 SPAWN_CANDIDATES = 16
@@ -60,7 +59,7 @@ class CatMouseContactConfig(CatMouseContinuousConfig):
     contact_refsafe: bool = param(True, doc="clamp contact time constants to >= 2 physics steps")
     solver: str = param("Newton", choices=("Newton", "CG"), doc="MuJoCo constraint solver")
     iterations: int = param(1, lo=1, hi=100, doc="solver iterations per physics step")
-    impl: str = param("auto", choices=("auto", "jax", "warp"), doc="MJX implementation (auto: warp on CUDA)")
+    impl: str = param("auto", choices=("auto", "jax", "warp"), doc="MJX implementation; auto: by size")
     warp_max_envs: int = param(32768, lo=1, hi=1 << 22, doc="most parallel envs (sizes Warp contact buffers)")
 
     def check(self) -> None:
@@ -100,13 +99,20 @@ class CatMouseContactState:
     caught: jax.Array
 
 
-def resolve_impl(impl: str) -> str:
-    """The MJX implementation to use: ``"auto"`` -> ``"warp"`` on a CUDA default device with
-    ``warp`` importable, else ``"jax"``. ``"warp"`` without both raises a one-line ValueError."""
+#: ``impl="auto"`` picks Warp from this many bodies (cats + mice) on: measured full v1 steps on
+#: an H100 (docs/performance.md, 2026-12-16): 3 + 2 JAX 3.3M vs Warp 1.6M env-steps/s, 16 + 8
+#: JAX 0.16M vs Warp 0.27M.
+WARP_FROM_BODIES = 16
+
+
+def resolve_impl(impl: str, n_bodies: int = WARP_FROM_BODIES) -> str:
+    """The MJX implementation to use for a scene of ``n_bodies`` cats + mice: ``"auto"`` ->
+    ``"warp"`` on a CUDA default device with ``warp`` importable and ``n_bodies >=``
+    :data:`WARP_FROM_BODIES`, else ``"jax"``. ``"warp"`` without CUDA and warp raises ValueError."""
     gpu = jax.default_backend() == "gpu"
     has_warp = importlib.util.find_spec("warp") is not None
     if impl == "auto":
-        return "warp" if gpu and has_warp else "jax"
+        return "warp" if gpu and has_warp and n_bodies >= WARP_FROM_BODIES else "jax"
     if impl == "warp" and not (gpu and has_warp):
         why = "warp-lang is not installed" if not has_warp else f"JAX's backend is {jax.default_backend()!r}"
         raise ValueError(f"impl='warp' needs an NVIDIA GPU and warp-lang, but {why} "
@@ -125,41 +131,33 @@ class CatMouseContact(CatMouseContinuous):
 
     def __init__(self, cfg: CatMouseContactConfig | None = None):
         cfg = cfg or self.default_config()
-        cfg.check()
-        self.cfg, c = cfg, cfg
-        n, m, k = cfg.n_cats, cfg.n_mice, cfg.n_obstacles
-        self.num_agents, self.n_mice, self.n_obstacles = n, m, k
-        self.obs_radius, self.comm_radius, self.world_size = c.obs_radius, c.comm_radius, c.arena_size
-        self.dt_control = c.control_dt
-        self.cat_max_speed = c.cat_max_speed * c.control_dt
-        self.mouse_max_speed = max(c.mouse_speed, c.mouse_wander_speed) * c.control_dt
-        self.scene_params = SceneParams(n, m, c.arena_size, c.cat_radius, c.mouse_radius, c.cat_max_speed,
-                                        c.cat_response_time, c.control_dt / c.substeps)
+        # v0's constructor sets everything v1 shares (sizes, radii, speeds, action space, scene
+        # parameters); it also builds v0's contact-free model, which v1 replaces below.
+        super().__init__(cfg)
+        c, n, m, k = cfg, cfg.n_cats, cfg.n_mice, cfg.n_obstacles
+        self.n_obstacles = k
         self.contact_params = ContactParams(
             k, c.obstacle_max_radius, c.mouse_mass, c.mouse_response_time, c.mouse_max_force,
             max(c.mouse_speed, c.mouse_wander_speed), c.contact_margin, (c.contact_timeconst, 1.0),
             c.iterations, 4, c.solver, c.contact_refsafe)
         self.mj_model = build_contact_model(self.scene_params, self.contact_params)
-        self.impl = resolve_impl(c.impl)
+        self.ids = None                     # v0's joint map does not apply (mice have actuators)
+        self.impl = resolve_impl(c.impl, n + m)
         self.mjx_model = mjx.put_model(self.mj_model, impl=self.impl)
         # Contacts per env are bounded by a planar contact graph (<= 3 x discs); Warp sizes its
         # buffers for all envs at once, so the bound is multiplied by the most envs expected.
         per_env = 3 * (n + m + k + 4) + 8
         warp_kw = dict(naconmax=per_env * c.warp_max_envs, njmax=per_env) if self.impl == "warp" else {}
-        self._data0 = mjx.make_data(self.mjx_model, impl=self.impl, **warp_kw)
+        model = self.mj_model if self.impl == "warp" else self.mjx_model     # Warp wants an MjModel
+        self._data0 = mjx.make_data(model, impl=self.impl, **warp_kw)
         self.radius = np.r_[np.full(n, c.cat_radius), np.full(m, c.mouse_radius)].astype(np.float32)
         self._z = body_z(self.scene_params)
         # Band of mouse centres for the evasion's wall logic: contact rests bodies ~margin off a wall.
         band = c.mouse_radius + c.contact_margin + 0.01
         self._lo, self._hi = np.float32(band), np.float32(c.arena_size - band)
-        if c.action_mode == "force":
-            self.action_space = gymnasium.spaces.Box(-1.0, 1.0, (2,), np.float32)
-        else:
-            self.action_space = gymnasium.spaces.Box(0.0, 1.0, (1,), np.float32)
-        kf = c.obstacle_features
-        self.obs_dim = 4 + n + 3 * (n - 1) + 4 * m + 4 * kf
+        self.obs_dim += 4 * c.obstacle_features
         self.observation_space = gymnasium.spaces.Box(-np.inf, np.inf, (self.obs_dim,), np.float32)
-        self.global_state_size = 4 * n + 5 * m + 1 + 3 * k
+        self.global_state_size += 3 * k
 
     # ------------------------------------------------------------------ API
     def reset(self, key: jax.Array) -> tuple[CatMouseContactState, object]:
