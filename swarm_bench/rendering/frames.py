@@ -15,7 +15,6 @@ call on the device; drawing is host-side, one frame at a time.
 from __future__ import annotations
 
 import dataclasses
-import weakref
 from typing import Any
 
 import jax
@@ -88,12 +87,16 @@ def stack_states(env, states) -> tuple[Any, bool]:
     return states, False
 
 
-_PREP: weakref.WeakKeyDictionary = weakref.WeakKeyDictionary()
+def _cache(env) -> dict:
+    """Per-env cache of compiled functions and painters, kept on the env object itself so it
+    lives exactly as long as the env (a module-level weak dict would be kept alive by its
+    values, which reference the env, and leak GL contexts)."""
+    return vars(env).setdefault("_render_cache", {})
 
 
 def _prep_fn(env):
     """Jitted ``[T]``-vmapped locality view + communication graph of ``env`` (cached per env)."""
-    fn = _PREP.get(env)
+    fn = _cache(env).get("prep")
     if fn is None:
         inner = getattr(env, "unwrapped", env)
         mocap = getattr(inner, "mocap_pos", None)
@@ -105,7 +108,7 @@ def _prep_fn(env):
             return v, info["comm"], info["components"], m
 
         fn = jax.jit(jax.vmap(one))
-        _PREP[env] = fn
+        _cache(env)["prep"] = fn
     return fn
 
 
@@ -225,15 +228,12 @@ class Painter:
             self._arena.close()
 
 
-_PAINTERS: weakref.WeakKeyDictionary = weakref.WeakKeyDictionary()
-
-
 def painter(env, size: int = DEFAULT_SIZE) -> Painter:
     """The cached :class:`Painter` of ``env`` at ``size`` (built on first use)."""
-    per_env = _PAINTERS.setdefault(env, {})
-    if size not in per_env:
-        per_env[size] = Painter(env, size)
-    return per_env[size]
+    cache = _cache(env)
+    if ("painter", size) not in cache:
+        cache[("painter", size)] = Painter(env, size)
+    return cache[("painter", size)]
 
 
 def render(env: Any, states: Any, *, rewards: Any = None, agent: int | None = None,
