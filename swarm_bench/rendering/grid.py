@@ -1,10 +1,10 @@
 """Top-down drawings of the grid tasks (Pillow): cells, agents, mice or trees, windows, links.
 
 Shapes and colours (see the legend of every frame): agents are blue circles with their
-id, mice red triangles (grey once caught), trees green squares with their strength
-(a grey stump once cut). Each agent's observation window is a translucent square and
-communication links are lines, both in the colour of the agent's communication
-component. Several entities on one cell are spread over the cell so each stays visible.
+id, mice red triangles (grey once caught), trees green squares with their strength in a
+badge at the cell's corner (a grey stump once cut). Each agent's observation window is a
+translucent square and communication links are lines, both in the colour of the agent's
+communication component. Several entities on one cell are spread over the cell so each stays visible.
 """
 
 from __future__ import annotations
@@ -100,22 +100,31 @@ def draw_board(env, size: int, agent_pos, target_pos, target_active, target_valu
         rad = px * 0.3 / np.sqrt(share[i])
         draw_shape(d, "circle", *pts[i], rad, AGENT, outline=tuple(colours[i]), width=max(2, round(rad / 5)))
         d.text(tuple(pts[i]), str(i), fill=(255, 255, 255), font=f, anchor="mm")
+    if has_trees(env):
+        _strengths(d, px, np.asarray(target_pos), np.asarray(target_active, bool), np.asarray(target_value))
     return np.asarray(im)
+
+
+def _strengths(d, px, pos, active, value) -> None:
+    """Each uncut tree's strength in a badge at its cell's lower-right corner, drawn last so
+    the agents standing on the tree (the ones cutting it) never hide it."""
+    f = font(max(9, round(px * 0.2)))
+    side = px * 0.3
+    for (row, col), v in zip(pos[active].astype(int), value[active], strict=True):
+        x1, y1 = (col + 1) * px - 2, (row + 1) * px - 2
+        d.rectangle((x1 - side, y1 - side, x1, y1), fill=TREE, outline=(255, 255, 255))
+        d.text((x1 - side / 2, y1 - side / 2), str(int(v)), fill=(255, 255, 255), font=f, anchor="mm")
 
 
 def _targets(d, env, px, pos, active, value) -> None:
     trees = has_trees(env)
     off, share = spread(pos)
     centres = cell_centre(pos, px) + off * px
-    f = font(max(9, round(px * 0.24 / np.sqrt(share.max(initial=1)))))
     for k in range(len(pos)):
         rad = px * (0.42 if trees else 0.34) / np.sqrt(share[k])
         if trees:
             if active[k]:
-                # Strength in the corner: agents standing on the tree cover the centre.
                 draw_shape(d, "square", *centres[k], rad, TREE)
-                corner = (centres[k][0] - 0.62 * rad, centres[k][1] - 0.62 * rad)
-                d.text(corner, str(int(value[k])), fill=(255, 255, 255), font=f, anchor="mm")
             else:
                 draw_shape(d, "square", *centres[k], rad * 0.45, CAUGHT)
         else:
