@@ -137,6 +137,11 @@ def test_lumberjacks_trees_are_green_squares():
     px = SIZE / 5
     assert near(patch(frame, *cell_centre(np.array([3, 3]), px)), TREE)
     assert not near(patch(frame, *cell_centre(np.array([4, 0]), px)), TREE)  # cut: a grey stump
+    # An agent standing on the tree covers its centre, not the strength badge in the corner.
+    on_tree = render(env, state.replace(agent_pos=jnp.array([[3, 3]], jnp.int32)), size=SIZE)[0]
+    assert is_blue(patch(on_tree, *cell_centre(np.array([3, 3]), px)))
+    corner = (4 * px - 2 - 0.3 * px * 0.1, 4 * px - 2 - 0.3 * px * 0.5)  # inside the badge, beside the digit
+    assert near(patch(on_tree, *corner, r=0), TREE)
 
 
 def test_gaussian_belief_ellipse_is_drawn_at_the_belief_mean():
