@@ -41,6 +41,9 @@ from swarm_bench.baselines.train import (
 )
 from swarm_bench.core.io import atomic_write_text
 
+#: Every training episode's team return, per seed, one JSON line per chunk (the paper's metric).
+EPISODES_FILE = "train_episodes.jsonl"
+
 #: Training metrics written to metrics.jsonl (per seed, mean over the chunk's updates).
 LOGGED = ("team_return", "episode_length", "episodes", "reward_per_step", "loss", "policy_loss",
           "value_loss", "entropy", "approx_kl", "clip_frac", "grad_norm")
@@ -106,6 +109,15 @@ def _chunk_row(metrics: dict[str, Any], update: int, setup: Setup, elapsed: floa
             per_seed = np.nansum(v, 1) if name == "episodes" else _nanmean(v)
         row[name] = [_clean(float(x)) for x in per_seed]
     return row
+
+
+def _episode_row(metrics: dict[str, Any], update: int) -> dict[str, Any]:
+    """``{"update", "team_return": [[...] per seed]}``: the training episodes that ended in the
+    chunk, in (update, time step, env) order, undiscounted team returns rounded to 1e-3."""
+    ret = np.asarray(metrics["episode_return_all"], np.float64)  # [seeds, U, T, E]
+    done = np.asarray(metrics["episode_done_all"], bool)
+    per_seed = [np.round(r[d], 3).tolist() for r, d in zip(ret, done, strict=True)]
+    return {"update": update, "team_return": per_seed}
 
 
 def _nanmean(v: np.ndarray) -> np.ndarray:
@@ -210,6 +222,8 @@ def drive(run_dir: Path, run_cfg: dict[str, Any], env, setup: Setup, state: Any,
     spu = setup.steps_per_update
     eval_every = int(run_cfg["eval_every"])
     update = int(np.asarray(state.update)[0])
+    # Episodes logged after the resumed checkpoint are recomputed: drop them.
+    episodes = [r for r in _read_jsonl(run_dir / EPISODES_FILE) if r["update"] <= update]
     ckpt_dir = run_dir / "checkpoints"
     title = f"{run_cfg['task_id']} {run_cfg['algo']}"
     bar = tqdm(total=total * spu, initial=update * spu, unit="step", disable=not progress,
@@ -228,6 +242,8 @@ def drive(run_dir: Path, run_cfg: dict[str, Any], env, setup: Setup, state: Any,
         writer = is_writer()  # several hosts: only process 0 writes run files
         if writer:
             _write_jsonl(run_dir / "metrics.jsonl", rows)
+            episodes.append(_episode_row(metrics, update))
+            _write_jsonl(run_dir / EPISODES_FILE, episodes)
         ret = [v for v in rows[-1]["team_return"] if v is not None]
         bar.set_postfix({"return": f"{np.mean(ret):.2f}" if ret else "n/a", "sps(all seeds)": f"{sps:.3g}"})
         bar.update(n * spu)

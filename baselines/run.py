@@ -5,6 +5,7 @@ A run directory holds::
     config.json          task id, config hash, task overrides + resolved params, belief flag,
                          algorithm name + full config, seeds, budget, versions, device
     metrics.jsonl        one JSON line per train chunk (per-seed training metrics)
+    train_episodes.jsonl one JSON line per train chunk: every training episode's team return
     eval_history.jsonl   one line per (evaluation step, seed): the raw episode metrics
     eval.json            marl-eval layout (swarm_bench.evaluation.write_eval_json)
     checkpoints/         ckpt_<update>.msgpack: the seed-vmapped TrainState as data

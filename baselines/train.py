@@ -170,6 +170,11 @@ def train_update(setup: Setup, state: TrainState, _: Any = None) -> tuple[TrainS
                                  jnp.nan),
         # Team reward per env step (sum over agents / heads), comparable across algorithms.
         reward_per_step=jnp.mean(jnp.sum(traj.reward, axis=-1)),
+        # Every episode that ended in this rollout, [T, E] in (time, env) order: the
+        # driver logs them one by one (train_episodes.jsonl) for the paper's metric, the
+        # best mean over 500 consecutive training episodes.
+        episode_return_all=traj.episode_return,
+        episode_done_all=done,
     )
     new_state = TrainState(params=params, opt_state=opt_state, env=carry, key=key,
                            update=state.update + 1)

@@ -128,6 +128,14 @@ def test_driver_runs_resumes_and_reports_a_two_cell_grid_on_cpu(tmp_path):
 
     # Interrupt one run after its first update: drop its last checkpoint and its marker.
     d = run_dir_of(out, ra)
+    # Every training episode is logged, as many per chunk and seed as metrics.jsonl counts.
+    episodes = (d / "train_episodes.jsonl").read_text()
+    metrics = [json.loads(x) for x in (d / "metrics.jsonl").read_text().splitlines()]
+    logged = [json.loads(x) for x in episodes.splitlines()]
+    assert [r["update"] for r in logged] == [m["update"] for m in metrics] == [1, 2]
+    for r, m in zip(logged, metrics, strict=True):
+        assert [len(x) for x in r["team_return"]] == m["episodes"]
+    assert sum(m["episodes"][0] for m in metrics) > 0
     ckpts = sorted((d / "checkpoints").iterdir())
     final = ckpts[-1].read_bytes()
     ckpts[-1].unlink()
@@ -137,6 +145,7 @@ def test_driver_runs_resumes_and_reports_a_two_cell_grid_on_cpu(tmp_path):
     assert again.returncode == 0, again.stderr[-3000:]
     assert "1 already done, 1 resumed, 0 started" in again.stdout
     assert ckpts[-1].read_bytes() == final  # resumed to the same bytes as the uninterrupted run
+    assert (d / "train_episodes.jsonl").read_text() == episodes  # the resumed chunk logged again, once
     assert (run_dir_of(out, rb) / "config.json").stat().st_mtime_ns == mtime_b
 
     assert main(["experiment", "report", str(out)]) == 0
@@ -154,12 +163,35 @@ def test_driver_runs_resumes_and_reports_a_two_cell_grid_on_cpu(tmp_path):
         assert got["iqm"] == pytest.approx(iqm(np.array(per_seed)))
         assert got["ci"][0] <= got["iqm"] <= got["ci"][1]
         assert f"| {label} | {got['iqm']:.1f} [" in md
+    # The paper's metric: with fewer than 500 episodes per seed, the mean of all of them.
+    for label, rid in (("2 mice", ra), ("3 mice", rb)):
+        text = (run_dir_of(out, rid) / "train_episodes.jsonl").read_text()
+        logged = [json.loads(x) for x in text.splitlines()]
+        means = [np.mean([v for r in logged for v in r["team_return"][i]]) for i in range(2)]
+        assert rows[label]["train_max"]["iqm"] == pytest.approx(iqm(np.array(means)), abs=1e-9)
+    assert "best mean over 500 consecutive training episodes:" in md
     claim = summary["claims"][0]["rows"]
     assert len(claim) == 1 and 0.0 <= claim[0]["p"] <= 1.0 and claim[0]["verdict"] in (
         "holds", "reversed", "not settled")
     assert "| more mice, more return | final |" in md
     png = out / "report" / "figures" / "mice-catmouse-grid-v0-swarm.png"
     assert png.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n" and "figures/mice-catmouse-grid-v0-swarm.png" in md
+
+
+def test_train_max_is_the_best_window_of_500_consecutive_training_episodes(tmp_path):
+    from swarm_bench.experiments.report import train_max
+
+    (tmp_path / "config.json").write_text(json.dumps({"seeds": [3, 4]}))
+    seed3 = [0.0] * 600 + [2.0] * 250 + [1.0] * 250 + [0.0] * 100  # best window: 250 x 2 + 250 x 1
+    seed4 = [5.0, 1.0, 3.0]  # fewer than 500: the mean of all
+    rows = [{"update": 1, "team_return": [seed3[:700], seed4[:1]]},
+            {"update": 2, "team_return": [seed3[700:], seed4[1:]]}]
+    (tmp_path / "train_episodes.jsonl").write_text("".join(json.dumps(r) + "\n" for r in rows))
+    np.testing.assert_allclose(train_max(tmp_path), [1.5, 3.0])
+    rows[1]["team_return"][1], rows[0]["team_return"][1] = [], []
+    (tmp_path / "train_episodes.jsonl").write_text("".join(json.dumps(r) + "\n" for r in rows))
+    with pytest.raises(ValueError, match="seed 4 finished no training episode"):
+        train_max(tmp_path)
 
 
 def test_cli_reports_bad_input_in_one_line(tmp_path, capsys):

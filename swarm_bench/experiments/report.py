@@ -5,7 +5,11 @@ fixed evaluation keys) per seed of each cell:
 
 - ``final``: the mean over evaluation episodes at the run's last evaluation;
 - ``auc``: the mean of that over all evaluations of the run (a learning-speed score: two
-  runs with equal final returns differ when one got there sooner).
+  runs with equal final returns differ when one got there sooner);
+- ``train_max``: the paper's metric, the best mean team return over 500 consecutive
+  *training* episodes (stochastic policy, ``train_episodes.jsonl``; all of them when a
+  seed has fewer). Undiscounted, summed over agents; the paper's own wording suggests it
+  may have discounted, so compare magnitudes with care.
 
 Across seeds, a cell reports the **IQM** of its seeds' scores with a **95%
 stratified-bootstrap interval** (:func:`swarm_bench.stats.aggregate_iqm_ci`, one task
@@ -30,6 +34,11 @@ from swarm_bench.core.io import atomic_write_bytes, atomic_write_json, atomic_wr
 from swarm_bench.experiments.runner import run_dir_of, status
 from swarm_bench.experiments.spec import Cell, Claim, Plan, plan_from_json
 
+#: The paper's metric: the best mean over this many consecutive training episodes.
+PAPER_WINDOW = 500
+#: Score name -> what the tables call it.
+SCORES = {"final": "final policy (evaluation)", "train_max": "the paper's metric: best mean over 500 "
+          "consecutive training episodes", "auc": "mean over all evaluations"}
 #: Bootstrap replicates of the table intervals and the claims (curves use fewer).
 N_BOOT = 10_000
 _CURVE_BOOT = 1000
@@ -66,8 +75,35 @@ def eval_curves(run_dir: Path) -> tuple[np.ndarray, np.ndarray]:
     return np.array(steps, np.int64), vals
 
 
+def train_max(run_dir: Path, window: int = PAPER_WINDOW) -> np.ndarray:
+    """``[n_seeds]`` best mean team return over ``window`` consecutive training episodes.
+
+    Reads ``train_episodes.jsonl`` (episodes in training order); a seed with fewer than
+    ``window`` episodes scores the mean of all of them. ``ValueError`` when a seed has none.
+    """
+    cfg = json.loads((run_dir / "config.json").read_text())
+    per_seed: list[list[float]] = [[] for _ in cfg["seeds"]]
+    path = run_dir / "train_episodes.jsonl"
+    if not path.is_file():
+        raise ValueError(f"{run_dir} has no train_episodes.jsonl (trained before episodes were logged)")
+    for line in path.read_text().splitlines():
+        if line.strip():
+            for acc, rets in zip(per_seed, json.loads(line)["team_return"], strict=True):
+                acc.extend(rets)
+    out = []
+    for i, rets in enumerate(per_seed):
+        if not rets:
+            raise ValueError(f"{run_dir}: seed {cfg['seeds'][i]} finished no training episode")
+        w = min(window, len(rets))
+        c = np.concatenate([[0.0], np.cumsum(np.asarray(rets, np.float64))])
+        out.append(float(np.max((c[w:] - c[:-w]) / w)))
+    return np.array(out)
+
+
 def seed_scores(run_dir: Path, metric: str) -> np.ndarray:
     """``[n_seeds]`` scores of one finished run (module docstring)."""
+    if metric == "train_max":
+        return train_max(run_dir)
     _, vals = eval_curves(run_dir)
     if vals.shape[1] == 0:
         raise ValueError(f"{run_dir} has no evaluation; was it trained with eval_episodes > 0?")
@@ -169,15 +205,20 @@ def write_report(out: str | Path, figures: bool = True) -> Path:
     done = {rid for rid in plan.runs() if status(out, rid) == "done"}
     scores: dict[tuple[str, str], np.ndarray] = {}
     for rid in done:
-        for metric in ("final", "auc"):
-            scores[(rid, metric)] = seed_scores(run_dir_of(out, rid), metric)
+        for metric in SCORES:
+            try:
+                scores[(rid, metric)] = seed_scores(run_dir_of(out, rid), metric)
+            except ValueError:
+                if metric != "train_max":  # runs older than episode logging lack only this one
+                    raise
     cell_stats = {key: _iqm_ci(v, N_BOOT) for key, v in scores.items()}
 
     md = [f"# {plan.title}", "",
           f"Experiment file `{plan.source}`; {len(done)} of {len(plan.runs())} runs finished "
-          f"({len(plan.cells)} cells; identical cells share a run). Team return of the final policy "
-          "(deterministic, fixed evaluation keys): IQM over seeds [95% stratified-bootstrap interval]. "
-          "`—`: run not finished.", ""]
+          f"({len(plan.cells)} cells; identical cells share a run). Team return (undiscounted, summed "
+          "over agents) of the final policy (deterministic, fixed evaluation keys) and the paper's metric "
+          "(best mean over 500 consecutive training episodes): IQM over seeds [95% stratified-bootstrap "
+          "interval]. `—`: run not finished.", ""]
     summary: dict[str, Any] = {"title": plan.title, "runs_done": len(done), "runs": len(plan.runs()),
                                "tables": [], "claims": []}
     for exp in plan.experiments:
@@ -186,23 +227,24 @@ def write_report(out: str | Path, figures: bool = True) -> Path:
             for rules in exp.rules:
                 cells = {(c.variant, c.algo): c for c in plan.cells
                          if c.experiment == exp.name and c.task == task and c.rules == rules}
-                md += [f"### {task}, rules `{rules}`", "",
-                       "| variant | " + " | ".join(exp.algorithms) + " |",
-                       "|---|" + "---|" * len(exp.algorithms)]
-                table = {"experiment": exp.name, "task": task, "rules": rules, "rows": []}
+                md += [f"### {task}, rules `{rules}`", ""]
+                table = {"experiment": exp.name, "task": task, "rules": rules,
+                         "rows": [dict({m: cell_stats.get((cells[(v, a)].run_id, m)) for m in SCORES},
+                                       variant=v, algo=a, run_id=cells[(v, a)].run_id)
+                                  for v in exp.variants for a in exp.algorithms]}
+                for metric in ("final", "train_max"):
+                    md += [f"{SCORES[metric]}:", "", "| variant | " + " | ".join(exp.algorithms) + " |",
+                           "|---|" + "---|" * len(exp.algorithms)]
+                    for v in exp.variants:
+                        row = [_fmt(cell_stats.get((cells[(v, a)].run_id, metric))) for a in exp.algorithms]
+                        md.append(f"| {v} | " + " | ".join(row) + " |")
+                    md.append("")
                 series: dict[str, list] = {}
                 for v in exp.variants:
-                    row = []
                     for a in exp.algorithms:
                         rid = cells[(v, a)].run_id
-                        s = cell_stats.get((rid, "final"))
-                        row.append(_fmt(s))
-                        table["rows"].append({"variant": v, "algo": a, "run_id": rid, "final": s,
-                                              "auc": cell_stats.get((rid, "auc"))})
                         if rid in done:
                             series.setdefault(v, []).append((a, *eval_curves(run_dir_of(out, rid))))
-                    md.append(f"| {v} | " + " | ".join(row) + " |")
-                md.append("")
                 if figures and series:
                     name = f"{exp.name}-{task}-{rules}.png"
                     fig = curve_figure(series, f"{exp.title}: {task}, rules {rules}")

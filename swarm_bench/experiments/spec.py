@@ -30,7 +30,7 @@ grid; :func:`load_plan` validates it and expands it into :class:`Cell` s, one pe
     x = { algo = "ippo-belief" }              # selects the cells of X ...
     y = { algo = "ippo" }                     # ... and of Y, matched on everything else
     experiments = ["agents"]                  # optional (default: every experiment)
-    metric = "final"                          # optional: final | auc
+    metric = "final"                          # optional: final | auc | train_max
 
 The ``"paper-code"`` rule set adds ``rules="paper-code"`` and ``max_steps=50`` to the
 task overrides (docs/tasks/*.md, "Rule sets"). Unknown keys, tasks, algorithms, aliases
@@ -51,7 +51,7 @@ from typing import Any
 
 FORMAT = "swarm-bench-experiment-v1"
 #: Metrics a claim can compare (see swarm_bench.experiments.report).
-METRICS = ("final", "auc")
+METRICS = ("final", "auc", "train_max")
 #: Task overrides each rule set adds.
 RULE_OVERRIDES: dict[str, dict[str, Any]] = {
     "swarm": {}, "paper-code": {"rules": "paper-code", "max_steps": 50}}
