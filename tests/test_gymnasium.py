@@ -98,19 +98,16 @@ def test_env_checker(task_id):
     check_env(env.unwrapped)
 
 
-@pytest.mark.parametrize("task_id", TASKS)
+@pytest.mark.parametrize("task_id", [t for t in TASKS if t not in UNBOUNDED])
 def test_env_checker_does_not_warn(task_id):
     """Real bounds on every space: Gymnasium's checker has nothing to warn about (the
-    render-mode part is test_env_checker's; it opens windows)."""
+    render-mode part is test_env_checker's; it opens windows). The UNBOUNDED tasks'
+    warnings are checked by test_pettingzoo.py's conformance test."""
     env = SwarmGymEnv(task_id, **short(task_id))
     with warnings.catch_warnings(record=True) as caught:
         warnings.simplefilter("always")
         check_env(env, skip_render_check=True)
-    messages = [str(w.message) for w in caught]
-    if task_id in UNBOUNDED:  # the only warnings: its declared infinite bounds
-        assert messages and all("infinity" in m for m in messages), messages
-    else:
-        assert messages == []
+    assert [str(w.message) for w in caught] == []
 
 
 @pytest.mark.parametrize("task_id", TASKS)
