@@ -159,6 +159,17 @@ def test_jit_vmap_and_bad_actions():
         jax.random.split(jax.random.key(1), batch), state, acts)
     assert rew["agent_0"].shape == dones["__all__"].shape == (batch,)
     one = jax.tree.map(lambda x: x[0], state)
+    # JaxMARL's reset_state: the episode restarts from the given state (get_obs reads it).
+    obs0, start = env.reset(jax.random.key(9))
+    st = start
+    for t in range(SHORT):
+        obs, st, _, dones, _ = env.step(jax.random.key(t), st, {a: jnp.int32(0) for a in env.agents},
+                                        reset_state=start)
+    assert dones["__all__"] and int(st.step) == 0
+    for a in env.agents:
+        np.testing.assert_array_equal(obs[a], obs0[a])
+    auto, _ = env.reset(jax.random.split(jax.random.key(SHORT - 1))[1])  # what it would have been
+    assert any((np.asarray(auto[a]) != np.asarray(obs0[a])).any() for a in env.agents)
     with pytest.raises(ValueError, match=r"actions lack agents \['agent_1'\]"):
         env.step(jax.random.key(0), one, {"agent_0": jnp.int32(0)})
     with pytest.raises(ValueError, match=r"stacked actions have shape \(2, 2\), expected \(2,\)"):
