@@ -13,12 +13,14 @@ import contextlib
 import json
 import math
 import time
+from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
 from swarm_bench.baselines.checkpoint import list_checkpoints, load_latest, save_checkpoint
+from swarm_bench.baselines.loggers import Loggers, eval_scalars, train_scalars
 from swarm_bench.baselines.parallel import Placement, is_writer, place, state_shardings, to_host
 from swarm_bench.baselines.run import (
     build_from_config,
@@ -153,8 +155,12 @@ def plot_learning_curve(run_dir: Path, rows: list[dict[str, Any]], title: str,
 
 
 def start_run(run_dir: Path, run_cfg: dict[str, Any], env, setup: Setup, progress: bool = True,
-              log=print) -> Any:
+              log=print, loggers: Callable[[int | None], Loggers] | None = None) -> Any:
     """Write ``config.json`` into a fresh ``run_dir`` and train; returns the final TrainState.
+
+    ``loggers(None)`` makes the loggers (:func:`.loggers.make_loggers`) that mirror the
+    metrics into CSV, TensorBoard or W&B, once ``config.json`` owns the directory; the
+    caller closes them.
 
     ``setup.placement`` (see :func:`.train.with_placement`) spreads the run over devices.
     ``run_dir`` must be absent or empty (:func:`.run.check_new_run_dir`); the run holds
@@ -168,7 +174,8 @@ def start_run(run_dir: Path, run_cfg: dict[str, Any], env, setup: Setup, progres
             check_new_run_dir(run_dir)  # again under the lock: another process may have started here
             atomic_write_text(run_dir / "config.json", json.dumps(run_cfg, indent=1) + "\n")
         state = vmapped_init(setup, seed_keys(run_cfg["seeds"]))
-        return drive(run_dir, run_cfg, env, setup, state, [], [], progress=progress, log=log)
+        return drive(run_dir, run_cfg, env, setup, state, [], [], progress=progress, log=log,
+                     loggers=None if loggers is None else loggers(None))
 
 
 def _writing(run_dir: Path):
@@ -176,18 +183,22 @@ def _writing(run_dir: Path):
     return run_lock(run_dir) if is_writer() else contextlib.nullcontext()
 
 
-def resume_run(run_dir: Path, progress: bool = True, log=print, placement: Placement | None = None) -> Any:
+def resume_run(run_dir: Path, progress: bool = True, log=print, placement: Placement | None = None,
+               loggers: Callable[[int | None], Loggers] | None = None) -> Any:
     """Continue a run from its newest checkpoint (or from scratch if it saved none).
 
     ``placement`` may differ from the original run's: a checkpoint holds whole arrays.
     A corrupt newest checkpoint is skipped with a warning (the next older intact one is
     used); one that belongs to another run (:func:`.run.check_checkpoint`) is an error.
+    ``loggers(resume_step)`` makes the loggers once the resume step (env steps per seed)
+    is known, so they can drop what the interrupted run logged after it.
     """
     with _writing(run_dir):
-        return _resume_run(run_dir, progress, log, placement)
+        return _resume_run(run_dir, progress, log, placement, loggers)
 
 
-def _resume_run(run_dir: Path, progress: bool, log, placement: Placement | None) -> Any:
+def _resume_run(run_dir: Path, progress: bool, log, placement: Placement | None,
+                loggers: Callable[[int | None], Loggers] | None) -> Any:
     run_cfg = read_run_config(run_dir)
     env, setup = build_from_config(run_cfg)
     setup = with_placement(setup, placement)
@@ -207,14 +218,17 @@ def _resume_run(run_dir: Path, progress: bool, log, placement: Placement | None)
     rows = [r for r in _read_jsonl(run_dir / "metrics.jsonl") if r["update"] <= update]
     history = [r for r in _read_jsonl(run_dir / "eval_history.jsonl")
                if r["step"] <= update * setup.steps_per_update]
-    return drive(run_dir, run_cfg, env, setup, state, rows, history, progress=progress, log=log)
+    return drive(run_dir, run_cfg, env, setup, state, rows, history, progress=progress, log=log,
+                 loggers=None if loggers is None else loggers(update * setup.steps_per_update))
 
 
 def drive(run_dir: Path, run_cfg: dict[str, Any], env, setup: Setup, state: Any,
           rows: list[dict[str, Any]], history: list[dict[str, Any]], progress: bool = True,
-          log=print) -> Any:
+          log=print, loggers: Loggers | None = None) -> Any:
     """Run the remaining chunks; checkpoint, log, evaluate and plot along the way."""
     from tqdm import tqdm
+
+    loggers = loggers if loggers is not None and is_writer() else Loggers([])
 
     seeds = run_cfg["seeds"]
     total = setup.num_updates
@@ -230,12 +244,20 @@ def drive(run_dir: Path, run_cfg: dict[str, Any], env, setup: Setup, state: Any,
                dynamic_ncols=True, desc=title)
     t0 = time.time()
     elapsed_before = rows[-1]["time_s"] if rows else 0.0
+    first = True
     while update < total:
         n = min(chunk, total - update)
+        if first:  # the first chunk compiles: say so, a silent minute looks like a hang
+            msg = "compiling the training step (the first chunk waits for it; about a minute on a CPU) ..."
+            bar.write(msg) if progress else log(msg)
         t = time.time()
         state, metrics = vmapped_chunk(setup, state, n)
         metrics = to_host(metrics)
         dt = time.time() - t
+        if first:
+            msg = f"compiled; first chunk done in {dt:.1f} s"
+            bar.write(msg) if progress else log(msg)
+            first = False
         prev, update = update, update + n
         sps = n * spu * len(seeds) / max(dt, 1e-9)
         rows.append(_chunk_row(metrics, update, setup, elapsed_before + time.time() - t0, sps))
@@ -244,6 +266,7 @@ def drive(run_dir: Path, run_cfg: dict[str, Any], env, setup: Setup, state: Any,
             _write_jsonl(run_dir / "metrics.jsonl", rows)
             episodes.append(_episode_row(metrics, update))
             _write_jsonl(run_dir / EPISODES_FILE, episodes)
+        loggers.scalars(update * spu, train_scalars(rows[-1]))
         ret = [v for v in rows[-1]["team_return"] if v is not None]
         bar.set_postfix({"return": f"{np.mean(ret):.2f}" if ret else "n/a", "sps(all seeds)": f"{sps:.3g}"})
         bar.update(n * spu)
@@ -259,8 +282,11 @@ def drive(run_dir: Path, run_cfg: dict[str, Any], env, setup: Setup, state: Any,
             if writer:
                 _write_jsonl(run_dir / "eval_history.jsonl", history)
                 write_eval(run_dir, run_cfg, env, history)
+            loggers.scalars(step, eval_scalars({s: metric_lists(res[s]) for s in seeds}))
             team = np.array([np.mean(res[s]["team_return"]) for s in seeds])
-            msg = (f"eval @ {step} steps: team_return {team.mean():.2f} (seeds {np.round(team, 2).tolist()})")
+            # Python floats, rounded: float32 values print as -37.099998474121094 otherwise.
+            per_seed = [round(float(v), 2) for v in team]
+            msg = f"eval @ {step} steps: team_return {team.mean():.2f} (seeds {per_seed})"
             if "catch_rate" in res[seeds[0]]:
                 msg += f", catch_rate {np.mean([np.mean(res[s]['catch_rate']) for s in seeds]):.3f}"
             bar.write(msg) if progress else log(msg)

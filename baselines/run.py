@@ -219,7 +219,6 @@ def run_lock(run_dir: str | os.PathLike) -> Iterator[None]:
         os.close(fd)  # closing releases the lock
 
 
-
 def build_from_config(run_cfg: dict[str, Any]) -> tuple[Any, Setup]:
     """Rebuild the task env and the training :class:`Setup` from a ``config.json`` object.
 

@@ -29,6 +29,9 @@ def build_parser(command: str | None = None) -> argparse.ArgumentParser:
         prog="swarm-bench",
         description="Cooperative multi-agent RL under local observation and communication.",
     )
+    from swarm_bench import __version__
+
+    parser.add_argument("--version", action="version", version=f"swarm-bench {__version__}")
     sub = parser.add_subparsers(dest="command", metavar="COMMAND")
     for name, (module, help_text) in _COMMANDS.items():
         p = sub.add_parser(name, help=help_text, description=help_text)
@@ -101,6 +104,12 @@ def main(argv: list[str] | None = None) -> int:
             raise
         print(f"swarm-bench {args.command}: error: {out_of_memory_line(args)}", file=sys.stderr)
         return 2
+    except KeyboardInterrupt:
+        # Ctrl-C: every file we write is replaced atomically, so nothing is half-written;
+        # say so and how to go on instead of a page of traceback.
+        hint = getattr(args, "interrupt_hint", None)
+        print(f"\nswarm-bench {args.command}: interrupted" + (f"; {hint}" if hint else ""), file=sys.stderr)
+        return 130
 
 
 if __name__ == "__main__":

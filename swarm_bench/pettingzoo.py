@@ -16,7 +16,7 @@ Every swarm-bench episode ends for all agents at once, so after the last step
 - ``comm_partners``: names of the agents within communication range (no self);
 - ``component``: id of the agent's connected component of the communication graph
   (the smallest agent index in it, as in the functional env's ``info["components"]``);
-- every scalar entry of the task's ``info`` (e.g. ``mice_left``), as a Python number.
+- every scalar entry of the task's ``info`` (e.g. ``n_caught``), as a Python number.
 
 The full NumPy info of the last step (all arrays) is in ``env.last_info``. ``state()``
 returns ``env.global_state`` (``state_space``). The step runs the task's own functional

@@ -24,8 +24,8 @@ from typing import Any
 
 from swarm_bench.baselines.config import ALGORITHMS as _BASELINE_ALGORITHMS
 
-#: Default env steps per seed: 30M on an accelerator (about a minute for catmouse-continuous
-#: on an H100), 1M on CPU.
+#: Default env steps per seed: 30M on an accelerator (about 90 s for catmouse-continuous on
+#: an H200, most of it compilation), 1M on CPU.
 DEFAULT_STEPS_ACCEL = 30_000_000
 DEFAULT_STEPS_CPU = 1_000_000
 #: Algorithm names, from the baselines' table (``ppo-joint``: the paper's joint-action PPO).
@@ -54,6 +54,9 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--eval-episodes", type=int, default=100,
                    help="deterministic evaluation episodes per seed (default 100; 0 disables)")
     p.add_argument("--no-progress", action="store_true", help="no progress bar (log lines only)")
+    p.add_argument("--logger", action="append", default=None, metavar="{csv,tensorboard,wandb}",
+                   help="also log metrics (and the --video) to CSV (scalars.csv), TensorBoard "
+                        "(<run>/tensorboard) or Weights & Biases; repeat or comma-separate for several")
     p.add_argument("--video", action="store_true",
                    help=f"after training, write one episode of the final policy to RUN_DIR/{VIDEO_NAME} "
                         "(needs pip install 'swarm-bench[render]')")
@@ -169,10 +172,20 @@ def run(args: argparse.Namespace) -> int:
     # Before anything touches a device: a multi-host run must see every host's devices.
     initialize_distributed(args.coordinator, args.num_processes, args.process_id)
     from swarm_bench.baselines.driver import resume_run, start_run
+    from swarm_bench.baselines.loggers import make_loggers
 
     progress = not args.no_progress
+    logger_names = _logger_names(args.logger)
+    opened = []  # the loggers, once made (closed below, after the video)
+
+    def loggers_for(run_dir: Path, run_cfg: dict, resume_step: int | None):
+        opened.append(make_loggers(logger_names, run_dir, run_cfg, resume_step))
+        return opened[-1]
+
     if args.resume is not None:
         run_dir = args.run_dir = Path(args.resume)  # args.run_dir: read by swarm_bench.cli on errors
+        args.interrupt_hint = (f"its last checkpoint is kept: continue with "
+                               f"'swarm-bench train --resume {run_dir}'")
         if not run_dir.is_dir():
             raise ValueError(f"--resume {run_dir}: no such run directory")
         from swarm_bench.baselines.run import read_run_config
@@ -180,18 +193,40 @@ def run(args: argparse.Namespace) -> int:
         run_cfg = read_run_config(run_dir)
         seeds = len(run_cfg["seeds"])
         resume_run(run_dir, progress=progress,
-                   placement=_placement(args, run_cfg["algo_config"].get("num_envs"), seeds))
+                   placement=_placement(args, run_cfg["algo_config"].get("num_envs"), seeds),
+                   loggers=(lambda step: loggers_for(run_dir, run_cfg, step)) if logger_names else None)
     else:
         run_dir, run_cfg, env, setup = prepare(args)
         args.run_dir = run_dir  # read by swarm_bench.cli on errors (out of memory: what fits)
+        # Read by swarm_bench.cli on Ctrl-C: checkpoints are atomic, so resuming is safe.
+        args.interrupt_hint = (f"its last checkpoint (if one was written) is kept: continue with "
+                               f"'swarm-bench train --resume {run_dir}'")
         print(f"training {run_cfg['algo']} on {run_cfg['task_id']} (hash {run_cfg['task_config_hash']}), "
               f"seeds {run_cfg['seeds']}, {setup.num_updates} updates x {setup.steps_per_update} steps, "
               f"{run_cfg['device']} -> {run_dir}")
-        start_run(run_dir, run_cfg, env, setup, progress=progress)
+        start_run(run_dir, run_cfg, env, setup, progress=progress,
+                  loggers=(lambda step: loggers_for(run_dir, run_cfg, step)) if logger_names else None)
     print(f"done: {run_dir}")
-    if args.video:
-        write_run_video(run_dir)
+    try:
+        if args.video:
+            video = write_run_video(run_dir)
+            for lg in opened:
+                lg.video(int(run_cfg["num_updates"]) * int(run_cfg["steps_per_update"]), video)
+    finally:
+        for lg in opened:
+            lg.close()
     return 0
+
+
+def _logger_names(values: list[str] | None) -> list[str]:
+    """``--logger`` values (repeated and/or comma-separated), checked against LOGGERS."""
+    from swarm_bench.baselines.loggers import LOGGERS
+
+    names = [n.strip() for v in values or () for n in v.split(",") if n.strip()]
+    bad = [n for n in names if n not in LOGGERS]
+    if bad:
+        raise ValueError(f"unknown --logger {', '.join(map(repr, bad))}; choose from {', '.join(LOGGERS)}")
+    return names
 
 
 def write_run_video(run_dir: Path) -> Path:
