@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import json
 import os
 import subprocess
 import sys
@@ -48,10 +49,10 @@ def reset(env, seed=0):
 @pytest.mark.parametrize("task_id", swarm_bench.task_ids())
 def test_every_task_renders_uint8_frames_of_the_documented_shape(task_id):
     env = swarm_bench.make(task_id)
-    s0, s1 = reset(env, 0), reset(env, 1)
+    traj = jax.jit(jax.vmap(env.reset))(jax.random.split(jax.random.key(0), 2))[0]  # 2 states, one compile
+    s0 = jax.tree.map(lambda x: x[0], traj)
     one = render(env, s0, size=SIZE)
     assert one.shape == (1, SIZE, SIZE + SIZE // 2, 3) and one.dtype == np.uint8
-    traj = jax.tree.map(lambda a, b: jnp.stack([a, b]), s0, s1)
     two = render(env, traj, rewards=np.ones((2, env.num_agents)), size=SIZE)
     assert two.shape == (2, SIZE, SIZE + SIZE // 2, 3)
     np.testing.assert_array_equal(two[0][:, :SIZE], one[0][:, :SIZE])  # same state, same board
@@ -211,16 +212,22 @@ def test_no_gl_backend_gives_one_line_naming_the_fix():
 
 def test_broken_egl_falls_back_to_osmesa_with_the_same_pixels(tmp_path):
     # Needs libosmesa6 (installed by the CI script). MUJOCO_GL unset: egl is probed first.
-    code = ("import sys, jax, numpy as np, swarm_bench\n"
-            "from swarm_bench.rendering import render, gl\n"
+    code = ("import json, sys, numpy as np, swarm_bench\n"
+            "from swarm_bench.rendering import gl\n"
+            "from swarm_bench.rendering.arena import ArenaRenderer\n"
             "env = swarm_bench.make('catmouse-continuous-v0')\n"
-            "s = jax.jit(env.reset)(jax.random.key(0))[0]\n"
-            "np.save(sys.argv[1], render(env, s, size=96)[0]); print('BACKEND', gl.backend())\n")
+            "args = [np.asarray(a) for a in json.loads(sys.argv[2])]\n"
+            "np.save(sys.argv[1], ArenaRenderer(env, 96).frame(*args)); print('BACKEND', gl.backend())\n")
     env = {k: v for k, v in os.environ.items() if k not in ("MUJOCO_GL", "PYOPENGL_PLATFORM")}
     env["__EGL_VENDOR_LIBRARY_FILENAMES"] = "/nonexistent/none.json"
-    out = subprocess.run([sys.executable, "-c", code, str(tmp_path / "f.npy")], env=env, capture_output=True,
-                         text=True, timeout=300)
-    assert "BACKEND osmesa" in out.stdout, out.stdout + out.stderr[-2000:]
+    from swarm_bench.rendering.arena import ArenaRenderer
+
     env_here = swarm_bench.make("catmouse-continuous-v0")
-    here = render(env_here, reset(env_here), size=96)[0]  # this process: egl
+    qpos = np.linspace(0.5, 3.5, 2 * (2 + 6)).tolist()
+    args = [qpos, [qpos[:2], qpos[2:4]], [True] * 5 + [False], [[False, True], [True, False]], [0, 0]]
+    out = subprocess.run([sys.executable, "-c", code, str(tmp_path / "f.npy"), json.dumps(args)], env=env,
+                         capture_output=True, text=True, timeout=300)
+    assert "BACKEND osmesa" in out.stdout, out.stdout + out.stderr[-2000:]
+    here = ArenaRenderer(env_here, 96).frame(*[np.asarray(a) for a in args])  # this process: egl
+    assert here.std() > 10
     np.testing.assert_array_equal(np.load(tmp_path / "f.npy"), here)
