@@ -214,6 +214,19 @@ def test_nonfinite_physics_terminates_without_committing(duel):
     assert np.isfinite(np.asarray(ts3.obs)).all()
 
 
+def test_belief_wrapper_tracks_a_seen_mouse(duel):
+    """IPPO with Belief runs on v1: the belief of a mouse the cat sees sits on the mouse."""
+    from swarm_bench.belief.wrapper import make_belief_env
+    env, _ = duel
+    benv = make_belief_env(env)
+    s, ts = jax.jit(benv.reset)(jax.random.key(0))
+    inner = state_of(env, [[1.0, 1.0]], [[1.5, 1.0]])      # mouse 0.5 m away: seen
+    s = s.replace(inner=inner)
+    s, ts = jax.jit(benv.step)(s, jnp.zeros((1, 2)))
+    assert ts.obs.shape == (1, benv.observation_space.shape[0]) and np.isfinite(np.asarray(ts.obs)).all()
+    assert float(ts.info["belief_error"][0]) < 0.2            # metres from the true mouse
+
+
 def test_autoreset_batched_scan_carries_real_values(env):
     """Batched(AutoReset) inside a jitted scan; values carried (never stacked) are non-trivial."""
     env, _, _ = env

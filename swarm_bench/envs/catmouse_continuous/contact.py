@@ -156,8 +156,11 @@ class CatMouseContact(CatMouseContinuous):
         band = c.mouse_radius + c.contact_margin + 0.01
         self._lo, self._hi = np.float32(band), np.float32(c.arena_size - band)
         self.obs_dim += 4 * c.obstacle_features
+        # Unbounded: contacts can push a body faster than its own top speed, so v0's velocity
+        # bounds do not hold here.
         self.observation_space = gymnasium.spaces.Box(-np.inf, np.inf, (self.obs_dim,), np.float32)
         self.global_state_size += 3 * k
+        self.global_state_space = gymnasium.spaces.Box(-np.inf, np.inf, (self.global_state_size,), np.float32)
 
     # ------------------------------------------------------------------ API
     def reset(self, key: jax.Array) -> tuple[CatMouseContactState, object]:
