@@ -110,4 +110,4 @@ def categorical_panel(env, size: int, agent: int, prob: np.ndarray, caught: np.n
 
 
 def _title(d, size: int, text: str) -> None:
-    d.text((size // 2, 4), text, fill=TEXT, font=font(max(10, size // 34)), anchor="ma")
+    d.text((size // 2, 4), text, fill=TEXT, font=font(max(11, size // 26)), anchor="ma")
