@@ -7,7 +7,8 @@ process (about a second, once per process) and only then imports the winner here
 
 - ``MUJOCO_GL`` set (``egl``, ``osmesa`` or ``glfw``): that backend only, not probed;
 - unset: ``egl`` (GPU or Mesa's software EGL), then ``osmesa`` (software), then ``glfw``
-  when a display is present.
+  when a display is present; the winner is written to ``MUJOCO_GL`` of this process, so
+  child processes and a later ``import mujoco`` use it too.
 
 When none works, :class:`NoGLBackend` (a ``RuntimeError``) says in one line what was
 tried and which package to install.
