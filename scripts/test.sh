@@ -33,5 +33,7 @@ VENV=.venv-test
 rm -rf "$VENV"
 python3 -m venv "$VENV"
 "$VENV/bin/python" -m pip install -q --disable-pip-version-check --require-hashes -r requirements/dev.lock
+"$VENV/bin/python" -m pip install -q --disable-pip-version-check --require-hashes --no-deps \
+    -r requirements/nodeps.lock
 "$VENV/bin/python" -m pip install -q --disable-pip-version-check --no-deps --no-build-isolation -e .
 exec "$VENV/bin/python" -m pytest -q "$@"
