@@ -155,7 +155,7 @@ def test_step_rebuilds_mujoco_state_exactly(env):
     s, _ = reset(jax.random.key(5))
     a = jnp.tile(jnp.array([[1.0, 0.3]]), (3, 1))
     from swarm_bench._mjx import mjx
-    d = env._data0.replace(qpos=s.qpos, qvel=s.qvel, mocap_pos=env._physics_mocap(s))
+    d = env._data0.replace(qpos=s.qpos, qvel=s.qvel, mocap_pos=env.mocap_pos(s))
     mstep = jax.jit(lambda d, u: jax.lax.fori_loop(0, env.cfg.substeps, lambda _, x: mjx.step(
         env.mjx_model, x.replace(ctrl=u)), d))
     for _ in range(8):

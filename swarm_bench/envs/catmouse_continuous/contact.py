@@ -238,11 +238,11 @@ class CatMouseContact(CatMouseContinuous):
     def _physics(self, state: CatMouseContactState, ctrl: jax.Array):
         """``substeps`` x ``mjx.step`` from the state's qpos/qvel/warm start and obstacles."""
         d = self._data0.replace(qpos=state.qpos, qvel=state.qvel, qacc_warmstart=state.qacc_warmstart,
-                                mocap_pos=self._physics_mocap(state), ctrl=ctrl)
+                                mocap_pos=self.mocap_pos(state), ctrl=ctrl)
         d = jax.lax.fori_loop(0, self.cfg.substeps, lambda _, d: mjx.step(self.mjx_model, d), d)
         return d.qpos, d.qvel, d.qacc_warmstart
 
-    def _physics_mocap(self, state: CatMouseContactState) -> jax.Array:
+    def mocap_pos(self, state: CatMouseContactState) -> jax.Array:
         """``[K, 3]`` obstacle sphere centres, m: raised by ``dz`` so the footprint is the radius."""
         z = self._z + obstacle_dz(state.obstacles[:, 2], self.cfg.obstacle_max_radius)
         return jnp.concatenate([state.obstacles[:, :2], z[:, None]], axis=1)
