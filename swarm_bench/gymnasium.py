@@ -144,6 +144,7 @@ class SwarmGymEnv(gymnasium.Env):
         check_render_mode(render_mode, RENDER_MODES)
         self.render_mode = render_mode
         self._window = None
+        self.metadata = {**type(self).metadata, "render_modes": available_render_modes()}
         self._c = compiled(task_id, overrides)
         self.env = self._c.env
         self.task_id = self.env.task_id
@@ -481,6 +482,15 @@ def check_render_mode(mode: str | None, allowed: list[str]) -> None:
         from swarm_bench.rendering.human import check_display
 
         check_display()
+
+
+def available_render_modes() -> list[str]:
+    """The render modes that work here: ``"human"`` only when a display is present, so
+    Gymnasium's and PettingZoo's checkers, which open every listed mode, pass headless
+    (asking for ``"human"`` without a display still gets the clear error)."""
+    from swarm_bench.rendering.gl import has_display
+
+    return [m for m in RENDER_MODES if m != "human" or has_display()]
 
 
 def adapter_render(adapter):

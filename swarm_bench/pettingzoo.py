@@ -36,6 +36,7 @@ from pettingzoo import ParallelEnv
 from swarm_bench.gymnasium import (
     RENDER_MODES,
     adapter_render,
+    available_render_modes,
     check_agent_values,
     check_render_mode,
     close_human,
@@ -70,7 +71,7 @@ class SwarmParallelEnv(ParallelEnv):
         self.env = env
         self.task_id = env.task_id
         self.config_hash = env.config_hash
-        self.metadata = {**self.metadata, "name": env.task_id}
+        self.metadata = {**self.metadata, "name": env.task_id, "render_modes": available_render_modes()}
         self.possible_agents = [f"agent_{i}" for i in range(env.num_agents)]
         self._index = {a: i for i, a in enumerate(self.possible_agents)}
         # One space object per agent (not shared) so seeding one agent's space leaves

@@ -141,6 +141,10 @@ def test_human_mode_without_a_display_says_so(monkeypatch):
         gymnasium.make("swarm_bench/CatMouseGrid-v0", render_mode="human")
     with pytest.raises(ValueError, match="needs a display, and there is none"):
         parallel_env("catmouse-continuous-v0", render_mode="human")
+    # Checkers open every listed mode, so headless instances do not list "human".
+    assert parallel_env("catmouse-grid-v0").metadata["render_modes"] == ["ansi", "rgb_array"]
+    genv = gymnasium.make("swarm_bench/CatMouseGrid-v0").unwrapped
+    assert genv.metadata["render_modes"] == ["ansi", "rgb_array"]
 
 
 def test_record_video_without_moviepy_writes_each_triggered_episode(tmp_path):
