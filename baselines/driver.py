@@ -251,8 +251,13 @@ def drive(run_dir: Path, run_cfg: dict[str, Any], env, setup: Setup, state: Any,
             msg = "compiling the training step (the first chunk waits for it; about a minute on a CPU) ..."
             bar.write(msg) if progress else log(msg)
         t = time.time()
-        state, metrics = vmapped_chunk(setup, state, n)
-        metrics = to_host(metrics)
+        if total % chunk:
+            # One program for every chunk, the shorter last one included: compiled once.
+            state, metrics = vmapped_chunk(setup, state, chunk, active=n)
+            metrics = {k: v[:, :n] for k, v in to_host(metrics).items()}
+        else:
+            state, metrics = vmapped_chunk(setup, state, n)
+            metrics = to_host(metrics)
         dt = time.time() - t
         if first:
             msg = f"compiled; first chunk done in {dt:.1f} s"

@@ -190,9 +190,26 @@ def _epochs(setup: Setup, state: TrainState, batch: Batch,
     return jax.lax.scan(body, (state.params, state.opt_state, key), None, length=setup.cfg.update_epochs)
 
 
-def train_chunk(setup: Setup, state: TrainState, num: int) -> tuple[TrainState, dict[str, jax.Array]]:
-    """``num`` consecutive updates in a ``lax.scan``; metrics are stacked ``[num]``."""
-    return jax.lax.scan(functools.partial(train_update, setup), state, None, length=num)
+def train_chunk(setup: Setup, state: TrainState, num: int,
+                active: jax.Array | None = None) -> tuple[TrainState, dict[str, jax.Array]]:
+    """``num`` consecutive updates in a ``lax.scan``; metrics are stacked ``[num]``.
+
+    With ``active`` (a traced int32 ``<= num``, the same for every seed) only the first
+    ``active`` updates run; the others leave the state unchanged and report zero metrics
+    (drop them). One compiled program of ``num`` updates then also serves a shorter last
+    chunk, so a run whose update count ``chunk_updates`` does not divide compiles its
+    chunk once. The predicate is not batched over seeds, so the skipped updates cost
+    nothing, and the updates that run give the same bits as the plain scan (tested).
+    """
+    update = functools.partial(train_update, setup)
+    if active is None:
+        return jax.lax.scan(update, state, None, length=num)
+    zeros = jax.tree.map(lambda s: jnp.zeros(s.shape, s.dtype), jax.eval_shape(update, state)[1])
+
+    def body(s: TrainState, i: jax.Array):
+        return jax.lax.cond(i < active, update, lambda s: (s, zeros), s)
+
+    return jax.lax.scan(body, state, jnp.arange(num))
 
 
 def make_train(setup: Setup) -> Callable[[jax.Array], tuple[TrainState, dict[str, jax.Array]]]:
@@ -230,6 +247,9 @@ def _jitted(setup: Setup, what: str, num: int = 0) -> Callable:
             _JITTED.clear()
         init_fn = jax.vmap(functools.partial(init, setup), axis_name=SEED_AXIS)
         chunk_fn = jax.vmap(functools.partial(train_chunk, setup, num=num), axis_name=SEED_AXIS)
+        if what == "padded":  # the number of updates to run is one unbatched argument
+            chunk_fn = jax.vmap(lambda s, active: train_chunk(setup, s, num, active), in_axes=(0, None),
+                                axis_name=SEED_AXIS)
         if setup.placement is None or setup.placement.mesh is None:
             _JITTED[key] = jax.jit(init_fn if what == "init" else chunk_fn)
         else:
@@ -242,7 +262,8 @@ def _jitted(setup: Setup, what: str, num: int = 0) -> Callable:
                 one = jax.jit(init_fn)
                 _JITTED[key] = lambda keys: place(one(keys), shard)
             else:
-                _JITTED[key] = jax.jit(chunk_fn, in_shardings=(shard,),
+                ins = (shard,) if what == "chunk" else (shard, replicated(setup.placement))
+                _JITTED[key] = jax.jit(chunk_fn, in_shardings=ins,
                                        out_shardings=(shard, replicated(setup.placement)))
     return _JITTED[key]
 
@@ -264,9 +285,18 @@ def vmapped_init(setup: Setup, keys: jax.Array) -> TrainState:
     return _jitted(setup, "init")(keys)
 
 
-def vmapped_chunk(setup: Setup, states: TrainState, num: int) -> tuple[TrainState, dict[str, jax.Array]]:
-    """Jitted :func:`train_chunk` of ``num`` updates, vmapped over the seed axis."""
-    return _jitted(setup, "chunk", int(num))(states)
+def vmapped_chunk(setup: Setup, states: TrainState, num: int,
+                  active: int | None = None) -> tuple[TrainState, dict[str, jax.Array]]:
+    """Jitted :func:`train_chunk` of ``num`` updates, vmapped over the seed axis.
+
+    ``active``: run only the first ``active`` of the ``num`` updates (one program for
+    every ``active``; metrics keep ``num`` entries, of which the first ``active`` count).
+    """
+    if active is None:
+        return _jitted(setup, "chunk", int(num))(states)
+    if not 0 <= active <= num:
+        raise ValueError(f"active={active} must lie in 0..num={num}")
+    return _jitted(setup, "padded", int(num))(states, jnp.int32(active))
 
 
 def seed_keys(seeds: list[int]) -> jax.Array:
