@@ -12,10 +12,10 @@ set -euo pipefail
 cd "$(dirname "$0")/.."
 
 # Debian packages the suite needs: chromium + chromium-driver (the leaderboard page test)
-# and libosmesa6 (MuJoCo's software OpenGL: rendering tests, OSMesa fallback). Installed only
+# and Mesa's OpenGL (libosmesa6, libegl1, libgl1-mesa-dri: MuJoCo rendering, EGL then OSMesa). Installed only
 # when missing; without them those tests fail, they are never skipped.
 missing=()
-for pkg in chromium chromium-driver libosmesa6; do
+for pkg in chromium chromium-driver libosmesa6 libegl1 libgl1-mesa-dri; do
     dpkg -s "$pkg" >/dev/null 2>&1 || missing+=("$pkg")
 done
 if [ ${#missing[@]} -gt 0 ]; then
