@@ -132,7 +132,8 @@ def claim_rows(plan: Plan, claim: Claim, scores: dict[tuple[str, str], np.ndarra
     """One row per matched (X cell, Y cell) pair of ``claim``: P(X > Y), its interval, verdict.
 
     Pairs agree on every label the claim does not select on (experiment, task, rules, and
-    variant or algorithm); pairs with a missing run are listed with ``p`` None.
+    variant or algorithm); pairs lacking scores (a run not finished, or no training
+    episode for ``train_max``) are listed with ``p`` None and verdict ``"no data"``.
     """
     from swarm_bench.stats import average_probability_of_improvement_ci
 
@@ -145,7 +146,7 @@ def claim_rows(plan: Plan, claim: Claim, scores: dict[tuple[str, str], np.ndarra
         if not _matches(cx, claim.x) or rest(cx) not in ys:
             continue
         cy = ys[rest(cx)]
-        row = dict(rest(cx), x=cx.run_id, y=cy.run_id, p=None, ci=None, verdict="missing runs")
+        row = dict(rest(cx), x=cx.run_id, y=cy.run_id, p=None, ci=None, verdict="no data")
         sx, sy = scores.get((cx.run_id, claim.metric)), scores.get((cy.run_id, claim.metric))
         if sx is not None and sy is not None:
             r = average_probability_of_improvement_ci(sx[:, None], sy[:, None], n_boot=N_BOOT, seed=0)
@@ -164,7 +165,8 @@ def curve_figure(series: dict[str, list[tuple[str, np.ndarray, np.ndarray]]], ti
     from matplotlib.figure import Figure
 
     n = max(1, len(series))
-    fig = Figure(figsize=(4.2 * n, 3.8), dpi=100)
+    width = 3.6 * n + 1.2  # inches: 1.2 for the axis labels and margins
+    fig = Figure(figsize=(width, 4.0), dpi=100)
     axes = np.atleast_1d(fig.subplots(1, n, sharey=True, squeeze=False)[0])
     for ax, (variant, lines) in zip(axes, series.items(), strict=False):
         for j, (algo, steps, vals) in enumerate(lines):
@@ -181,9 +183,9 @@ def curve_figure(series: dict[str, list[tuple[str, np.ndarray, np.ndarray]]], ti
     axes[0].set_ylabel("team return (IQM, 95% CI)")
     handles, labels = axes[0].get_legend_handles_labels()
     if handles:
-        fig.legend(handles, labels, loc="lower center", ncol=min(5, len(handles)), frameon=False, fontsize=8)
+        fig.legend(handles, labels, loc="lower center", ncol=min(3, len(handles)), frameon=False, fontsize=8)
     fig.suptitle(title, fontsize=11)
-    fig.subplots_adjust(left=0.07, right=0.98, top=0.85, bottom=0.3, wspace=0.08)
+    fig.subplots_adjust(left=0.9 / width, right=1 - 0.15 / width, top=0.85, bottom=0.3, wspace=0.08)
     return fig
 
 
@@ -218,7 +220,7 @@ def write_report(out: str | Path, figures: bool = True) -> Path:
           f"({len(plan.cells)} cells; identical cells share a run). Team return (undiscounted, summed "
           "over agents) of the final policy (deterministic, fixed evaluation keys) and the paper's metric "
           "(best mean over 500 consecutive training episodes): IQM over seeds [95% stratified-bootstrap "
-          "interval]. `—`: run not finished.", ""]
+          "interval]. `—`: run not finished (paper's metric: or no training episode ended yet).", ""]
     summary: dict[str, Any] = {"title": plan.title, "runs_done": len(done), "runs": len(plan.runs()),
                                "tables": [], "claims": []}
     for exp in plan.experiments:
