@@ -24,6 +24,9 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
             q.add_argument("--cache-dir", default=None,
                            help="persistent JAX compilation cache (default OUT/jax-cache)")
             q.add_argument("--no-progress", action="store_true", help="no progress bars (log lines only)")
+            q.add_argument("--shard", default=None, metavar="K/N",
+                           help="run only every N-th run from the K-th (one process per GPU: "
+                                "CUDA_VISIBLE_DEVICES=K ... --shard K/N)")
     q = sub.add_parser("report", help="write OUT/report/report.md, summary.json and figures",
                        description="write OUT/report/report.md, summary.json and figures")
     q.add_argument("out", help="the --out DIR of 'experiment run'")
@@ -49,9 +52,10 @@ def run(args: argparse.Namespace) -> int:
                   f"{dict(cell.task_overrides)}")
         print(f"{len(plan.runs())} runs for {len(plan.cells)} cells")
         return 0
-    from swarm_bench.experiments.runner import run_plan
+    from swarm_bench.experiments.runner import parse_shard, run_plan
 
+    shard = parse_shard(args.shard)
     args.interrupt_hint = f"finished runs are kept: rerun the same command to continue ({args.out})"
-    run_plan(plan, args.out, progress=not args.no_progress, cache_dir=args.cache_dir)
+    run_plan(plan, args.out, progress=not args.no_progress, cache_dir=args.cache_dir, shard=shard)
     print(f"done: {args.out} (next: swarm-bench experiment report {args.out})")
     return 0

@@ -194,6 +194,19 @@ def test_train_max_is_the_best_window_of_500_consecutive_training_episodes(tmp_p
         train_max(tmp_path)
 
 
+def test_shards_split_the_paper_grid_without_overlap():
+    from swarm_bench.experiments.runner import ordered_runs, parse_shard, shard_runs
+
+    runs = ordered_runs(load_plan(ROOT / "experiments" / "paper.toml"))
+    parts = [shard_runs(runs, parse_shard(f"{k}/8")) for k in range(8)]
+    ids = [rid for part in parts for rid, _ in part]
+    assert sorted(ids) == sorted(rid for rid, _ in runs) and len(ids) == len(set(ids)) == 124
+    assert max(map(len, parts)) - min(map(len, parts)) <= 1
+    for bad in ("8/8", "1", "a/b", "-1/2"):
+        with pytest.raises(ValueError, match="--shard"):
+            parse_shard(bad)
+
+
 def test_cli_reports_bad_input_in_one_line(tmp_path, capsys):
     assert main(["experiment", "run", str(tmp_path / "none.toml"), "--out", str(tmp_path / "o")]) == 2
     assert "none.toml: no such experiment file" in capsys.readouterr().err

@@ -75,6 +75,31 @@ def ordered_runs(plan: Plan) -> list[tuple[str, Cell]]:
     return sorted(runs, key=lambda rc: (rc[1].task, rc[1].algo, rc[1].rules, rc[0]))
 
 
+def parse_shard(text: str | None) -> tuple[int, int] | None:
+    """``"K/N"`` -> ``(K, N)`` with ``0 <= K < N`` (``ValueError`` naming the fix); None stays None."""
+    if text is None:
+        return None
+    try:
+        k, n = (int(x) for x in text.split("/"))
+    except ValueError:
+        raise ValueError(f"--shard {text!r} must be K/N, e.g. 0/8 for the first of 8 processes") from None
+    if not 0 <= k < n:
+        raise ValueError(f"--shard {text!r}: need 0 <= K < N, e.g. 0/8 .. 7/8")
+    return k, n
+
+
+def shard_runs(runs: list[tuple[str, Cell]], shard: tuple[int, int] | None) -> list[tuple[str, Cell]]:
+    """The runs of shard ``(K, N)``: every N-th run from the K-th, in :func:`ordered_runs` order.
+
+    N processes with K = 0..N-1 (one per GPU: ``CUDA_VISIBLE_DEVICES=K``) share out the
+    grid without overlap; each run directory's lock keeps two processes off one run anyway.
+    """
+    if shard is None:
+        return runs
+    k, n = shard
+    return runs[k::n]
+
+
 def write_plan(out: Path, plan: Plan) -> None:
     """Write ``out/plan.json``; an existing plan must list the same runs (same grid)."""
     out.mkdir(parents=True, exist_ok=True)
@@ -95,8 +120,10 @@ def write_plan(out: Path, plan: Plan) -> None:
 
 
 def run_plan(plan: Plan, out: str | Path, progress: bool = True, log: Callable[[str], Any] = print,
-             cache_dir: str | Path | None = None) -> dict[str, int]:
-    """Train every run of ``plan`` not yet finished; returns counts of what happened.
+             cache_dir: str | Path | None = None, shard: tuple[int, int] | None = None) -> dict[str, int]:
+    """Train every run of ``plan`` (of ``shard``, see :func:`shard_runs`) not yet finished.
+
+    Returns counts of what happened.
 
     ``{"runs": N, "skipped": finished before, "resumed": continued, "started": new}``.
     Each run's own progress bar shows its env steps; one line per run shows where the
@@ -108,7 +135,7 @@ def run_plan(plan: Plan, out: str | Path, progress: bool = True, log: Callable[[
     out = Path(out)
     write_plan(out, plan)
     enable_compilation_cache(cache_dir if cache_dir is not None else out / "jax-cache")
-    runs = ordered_runs(plan)
+    runs = shard_runs(ordered_runs(plan), shard)
     counts = {"runs": len(runs), "skipped": 0, "resumed": 0, "started": 0}
     todo_steps = {rid: cell.env_steps * len(cell.seeds) for rid, cell in runs if status(out, rid) != "done"}
     total_steps, done_steps, t0 = sum(todo_steps.values()), 0, time.time()
