@@ -27,13 +27,14 @@ def test_joint_actor_has_one_head_of_a_to_the_n_entries():
     for n_cats in (2, 3):
         env = swarm_bench.make("catmouse-grid", n_cats=n_cats)
         pol = make_actor_critic(env, "ppo-joint", cfg)
-        params = jax.jit(pol.init)(jax.random.key(0))
+        # Shapes only: traced, never compiled.
+        params = jax.eval_shape(pol.init, jax.random.key(0))
         obs, gs = inputs(env)
-        logits = jax.jit(pol.actor_out)(params, obs, gs)
+        logits = jax.eval_shape(pol.actor_out, params, obs, gs)
         assert pol.head_size == 9 ** n_cats and logits.shape == (1, 9 ** n_cats)
     # Per-agent PPO on the same task has n heads of A entries.
     per_agent = make_actor_critic(env, "ppo", cfg)
-    out = jax.jit(per_agent.actor_out)(jax.jit(per_agent.init)(jax.random.key(0)), obs, gs)
+    out = jax.eval_shape(per_agent.actor_out, jax.eval_shape(per_agent.init, jax.random.key(0)), obs, gs)
     assert out.shape == (3, 9) and per_agent.head_size == 9
     assert "ppo-joint" in ALGOS
 
