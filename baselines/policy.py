@@ -43,6 +43,21 @@ from swarm_bench.baselines.networks import (
 )
 
 
+def check_joint_action_space(algo: str, action_space: gymnasium.Space, num_agents: int) -> None:
+    """Refuse a joint-action actor where it cannot exist: one-line ``ValueError`` with the fix.
+
+    It needs a discrete per-agent space of ``A`` actions and ``A^n <= MAX_JOINT_ACTIONS``.
+    """
+    if not hasattr(action_space, "n"):
+        raise ValueError(f"{algo} needs a discrete action space (one categorical over joint "
+                         "actions); this task is continuous: use --algo ppo (a Gaussian head per agent)")
+    size = int(action_space.n) ** int(num_agents)
+    if size > MAX_JOINT_ACTIONS:
+        raise ValueError(f"{algo}: {action_space.n}^{num_agents} = {size} joint actions exceed "
+                         f"the limit of {MAX_JOINT_ACTIONS}; use fewer agents or --algo ppo "
+                         "(one head per agent)")
+
+
 class ActorCritic:
     """Networks of ``algo`` for an env with the given sizes (static; not a pytree).
 
@@ -77,7 +92,7 @@ class ActorCritic:
         centralised_actor = self.actor_scope == "global"
         self.joint = algo in JOINT_ACTION_ALGORITHMS
         if self.joint:
-            self._check_joint()
+            check_joint_action_space(algo, action_space, self.num_agents)
         self.n_streams = 1 if centralised_actor else self.num_agents
         #: Entries of the actor's categorical output: ``A^n`` for a joint actor, else ``A``.
         self.head_size = self.act_dim ** self.num_agents if self.joint else self.act_dim
@@ -87,17 +102,6 @@ class ActorCritic:
                            init_log_std=cfg.init_log_std)
         critic_out = 1 if self.critic_scope == "local" else self.n_streams
         self.critic = Critic(n_out=critic_out, hidden=cfg.hidden, activation=cfg.activation)
-
-    def _check_joint(self) -> None:
-        """Refuse a joint-action actor where it cannot exist (one-line errors with the fix)."""
-        if not self.discrete:
-            raise ValueError(f"{self.algo} needs a discrete action space (one categorical over joint "
-                             "actions); this task is continuous: use --algo ppo (a Gaussian head per agent)")
-        size = self.act_dim ** self.num_agents
-        if size > MAX_JOINT_ACTIONS:
-            raise ValueError(f"{self.algo}: {self.act_dim}^{self.num_agents} = {size} joint actions exceed "
-                             f"the limit of {MAX_JOINT_ACTIONS}; use fewer agents or --algo ppo "
-                             "(one head per agent)")
 
     def _radix(self) -> jax.Array:
         """``[n_agents]`` int32 place values ``A^(n-1-i)`` of the joint action index."""

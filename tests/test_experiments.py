@@ -91,6 +91,8 @@ def test_paper_file_expands_to_the_papers_grid():
     (('format = "swarm-bench-experiment-v1"', 'format = "v0"'), r"format must be 'swarm-bench-experiment-v1"),
     (("num_envs = 4", "num_env = 4"), r"ippo: unknown key 'num_env'"),
     (('name = "mice"', 'name = "Mice!"'), r"experiment 1: name must match"),
+    (('base = { grid_size = 3 }', 'base = { grid_size = 3, n_cats = 6 }\nalgorithms = ["ppo-joint"]'),
+     r"variant '2 mice': ppo-joint: 9\^6 = 531441 joint actions exceed the limit of 65536"),
 ])
 def test_bad_experiment_files_fail_with_one_line_naming_the_place(tmp_path, edit, message):
     path = write(tmp_path, TINY.replace(*edit))

@@ -231,7 +231,9 @@ def load_plan(path: str | Path, seeds: int | None = None, env_steps: int | None 
     file: ``--seeds 2 --steps 20000``). Every cell's overrides are checked against the
     task and algorithm configs here, before anything trains.
     """
-    from swarm_bench.baselines.config import ALGORITHMS, algo_config
+    import swarm_bench
+    from swarm_bench.baselines.config import ALGORITHMS, JOINT_ACTION_ALGORITHMS, algo_config
+    from swarm_bench.baselines.policy import check_joint_action_space
     from swarm_bench.registry import resolve, resolved_config, task_ids
 
     path = Path(path)
@@ -312,6 +314,10 @@ def load_plan(path: str | Path, seeds: int | None = None, env_steps: int | None 
                         resolved_config(spec, ov)
                         for algo in algos:
                             algo_config(algo, dict(algo_ov))
+                        if JOINT_ACTION_ALGORITHMS & set(algos):
+                            env = swarm_bench.make(spec.task_id, **ov)
+                            for algo in sorted(JOINT_ACTION_ALGORITHMS & set(algos)):
+                                check_joint_action_space(algo, env.action_space, env.num_agents)
                     except ValueError as exc:
                         _fail(vwhere, _one_line(exc))
                     for algo in algos:
