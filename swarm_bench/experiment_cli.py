@@ -50,7 +50,9 @@ def run(args: argparse.Namespace) -> int:
             st = status(args.out, rid) if args.out else "todo"
             print(f"{st:8s} {rid}  {cell.rules:10s} {len(cell.seeds)} seeds x {cell.env_steps:,} steps  "
                   f"{dict(cell.task_overrides)}")
-        print(f"{len(plan.runs())} runs for {len(plan.cells)} cells")
+        steps = sum(len(c.seeds) * c.env_steps for _, c in ordered_runs(plan))
+        print(f"{len(plan.runs())} runs for {len(plan.cells)} cells, {steps:,} env steps in all "
+              "(seeds x steps)")
         return 0
     from swarm_bench.experiments.runner import parse_shard, run_plan
 
