@@ -209,6 +209,19 @@ def test_shards_split_the_paper_grid_without_overlap():
             parse_shard(bad)
 
 
+def test_an_output_directory_takes_extensions_of_its_grid_but_not_another_grid(tmp_path):
+    from swarm_bench.experiments.runner import write_plan
+
+    out = tmp_path / "out"
+    write_plan(out, load_plan(write(tmp_path, TINY)))
+    bigger = TINY.replace('labels = ["2 mice", "3 mice"]', 'labels = ["2 mice", "3 mice", "4 mice"]').replace(
+        "{ targets = 3 }]", "{ targets = 3 }, { targets = 4 }]")
+    write_plan(out, load_plan(write(tmp_path, bigger, "big.toml")))
+    assert len(json.loads((out / "plan.json").read_text())["cells"]) == 3
+    with pytest.raises(ValueError, match=r"holds another experiment grid: 3 of its 3 runs are not in this"):
+        write_plan(out, load_plan(write(tmp_path, bigger, "big.toml"), env_steps=128))
+
+
 def test_cli_reports_bad_input_in_one_line(tmp_path, capsys):
     assert main(["experiment", "run", str(tmp_path / "none.toml"), "--out", str(tmp_path / "o")]) == 2
     assert "none.toml: no such experiment file" in capsys.readouterr().err

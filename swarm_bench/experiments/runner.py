@@ -101,7 +101,12 @@ def shard_runs(runs: list[tuple[str, Cell]], shard: tuple[int, int] | None) -> l
 
 
 def write_plan(out: Path, plan: Plan) -> None:
-    """Write ``out/plan.json``; an existing plan must list the same runs (same grid)."""
+    """Write ``out/plan.json``; an existing plan's runs must all be in ``plan``.
+
+    Extending a grid (more variants, algorithms, tasks) into the same directory is fine: run
+    directories are named by what they compute. A plan that drops runs (another budget,
+    other seeds) is refused, so a report never silently loses finished runs.
+    """
     out.mkdir(parents=True, exist_ok=True)
     path = out / "plan.json"
     new = plan.to_json()
@@ -110,12 +115,12 @@ def write_plan(out: Path, plan: Plan) -> None:
             old = json.loads(path.read_text())
         except ValueError:
             old = {}
-        old_ids = sorted({c["run_id"] for c in old.get("cells", [])})
-        new_ids = sorted({c["run_id"] for c in new["cells"]})
-        if old_ids and old_ids != new_ids:
-            raise ValueError(f"{out} holds the runs of another experiment grid ({len(old_ids)} runs; "
-                             f"this file gives {len(new_ids)}, differing); use another --out, or the same "
-                             "file and budget")
+        old_ids = {c["run_id"] for c in old.get("cells", [])}
+        dropped = old_ids - {c["run_id"] for c in new["cells"]}
+        if dropped:
+            raise ValueError(f"{out} holds another experiment grid: {len(dropped)} of its {len(old_ids)} "
+                             f"runs are not in this one (e.g. {sorted(dropped)[0]}); use another --out, or "
+                             "the same seeds and budget")
     atomic_write_json(path, new)
 
 
