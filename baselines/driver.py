@@ -105,7 +105,8 @@ def _chunk_row(metrics: dict[str, Any], update: int, setup: Setup, elapsed: floa
     """Per-seed chunk means of the training metrics (NaN-free; None when undefined)."""
     row: dict[str, Any] = {"update": update, "env_steps": update * setup.steps_per_update,
                            "time_s": round(elapsed, 3), "steps_per_s": round(sps, 1)}
-    for name in LOGGED:
+    # LOGGED, then the task's reward terms (reward_per_step/<term>: which ones depends on the task).
+    for name in (*LOGGED, *sorted(k for k in metrics if k.startswith("reward_per_step/"))):
         v = np.asarray(metrics[name], np.float64)  # [seeds, U]
         with np.errstate(all="ignore"):
             per_seed = np.nansum(v, 1) if name == "episodes" else _nanmean(v)

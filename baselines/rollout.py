@@ -14,6 +14,7 @@ import jax.numpy as jnp
 from flax import struct
 
 from swarm_bench.baselines.policy import ActorCritic
+from swarm_bench.core.types import REWARD_TERM_PREFIX
 
 
 @struct.dataclass
@@ -34,6 +35,8 @@ class Transition:
     final_value: jax.Array    # [E, K] V(final_obs): the bootstrap at truncated steps
     episode_return: jax.Array  # [E] team return (sum over agents) of an episode ending here
     episode_length: jax.Array  # [E] int32 length of an episode ending here
+    #: ``{"reward/<term>": [E]}``: each reward term of the task summed over agents (logging only).
+    reward_terms: dict[str, jax.Array]
 
 
 @struct.dataclass
@@ -62,6 +65,7 @@ def env_step(env, policy: ActorCritic, params: dict, carry: EnvCarry) -> tuple[E
         terminated=ts.terminated, truncated=ts.truncated, final_value=final_value,
         episode_return=jnp.where(done, jnp.sum(ts.info["episode_return"], axis=-1), 0.0),
         episode_length=jnp.where(done, ts.info["episode_length"], 0).astype(jnp.int32),
+        reward_terms={k: jnp.sum(v, axis=-1) for k, v in ts.info.items() if k.startswith(REWARD_TERM_PREFIX)},
     )
     gs = env.global_state(env_state)
     return EnvCarry(env_state, ts.obs, gs, key), tr

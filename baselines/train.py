@@ -170,6 +170,8 @@ def train_update(setup: Setup, state: TrainState, _: Any = None) -> tuple[TrainS
                                  jnp.nan),
         # Team reward per env step (sum over agents / heads), comparable across algorithms.
         reward_per_step=jnp.mean(jnp.sum(traj.reward, axis=-1)),
+        # The same, term by term (catch, step cost, shaping, ...: the task's info["reward/*"]).
+        **{f"reward_per_step/{k.split('/', 1)[1]}": jnp.mean(v) for k, v in traj.reward_terms.items()},
         # Every episode that ended in this rollout, [T, E] in (time, env) order: the
         # driver logs them one by one (train_episodes.jsonl) for the paper's metric, the
         # best mean over 500 consecutive training episodes.

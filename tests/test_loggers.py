@@ -56,6 +56,18 @@ def test_csv_holds_the_training_and_evaluation_numbers(run):
     np.testing.assert_allclose([ret[k] for k in sorted(ret)], [want[k] for k in sorted(want)], rtol=1e-6)
     losses = {s for s, t, _ in rows if t == "train/loss"}
     assert losses == {m["env_steps"] for m in metrics}
+    # Per-term reward components (catmouse-grid: the step cost and catches) add up to the
+    # team reward per step, chunk by chunk.
+    by = {}
+    for s, t, v in rows:
+        by.setdefault(s, {})[t] = v
+    for s, tags in by.items():
+        if "train/reward_per_step" not in tags:
+            continue
+        terms = {t: v for t, v in tags.items() if t.startswith("train/reward_per_step/")}
+        assert set(terms) == {"train/reward_per_step/step_cost", "train/reward_per_step/catch"}
+        np.testing.assert_allclose(sum(terms.values()), tags["train/reward_per_step"], rtol=1e-5)
+        assert terms["train/reward_per_step/step_cost"] == pytest.approx(-1.0 * 2)  # 2 cats pay -1 each
     evals = {s: v for s, t, v in rows if t == "eval/team_return"}
     history = _jsonl(run / "eval_history.jsonl")
     assert sorted(evals) == sorted({h["step"] for h in history})

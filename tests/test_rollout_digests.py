@@ -11,10 +11,12 @@ locked dependencies are checked against these digests.
 import hashlib
 
 import jax
+import jax.numpy as jnp
 import numpy as np
 import pytest
 
 import swarm_bench
+from swarm_bench.core.types import REWARD_TERM_PREFIX
 from swarm_bench.core.wrappers import AutoReset, Batched
 
 
@@ -38,7 +40,11 @@ def rollout_digest(task: str, steps: int = 60, num_envs: int = 8, **overrides) -
         else:
             actions = jax.random.uniform(k_act, shape, minval=-1.0, maxval=1.0)
         state, ts = step(state, actions)
-        for leaf in jax.tree.leaves((ts.obs, ts.reward, ts.terminated, ts.truncated, ts.info)):
+        # The per-term reward entries (info["reward/*"]) came after these digests were taken;
+        # they are a view of the reward (test_reward_terms_add_up_to_the_reward), not new
+        # dynamics, so the digest covers everything else exactly as before.
+        info = {k: v for k, v in ts.info.items() if not k.startswith(REWARD_TERM_PREFIX)}
+        for leaf in jax.tree.leaves((ts.obs, ts.reward, ts.terminated, ts.truncated, info)):
             digest.update(np.asarray(leaf).tobytes())
     return digest.hexdigest()[:16]
 
@@ -58,8 +64,10 @@ PINNED = {
 # digest, and so did mujoco-core 4.1.0 + mujoco-mjx 4.1.0 (jax 0.10.2): moving to 4.1 leaves
 # v0's trajectories bit-identical on the CPU (docs/install.md).
 CONTINUOUS_PINNED = {
-    "0.10": "531b4fa0e8e3e46f",
-    "0.11": "531b4fa0e8e3e46f",
+    (): {"0.10": "531b4fa0e8e3e46f", "0.11": "531b4fa0e8e3e46f"},
+    # With distance shaping on (the default is off): taken before and after the reward was
+    # split into reported terms (2026-12-16), identical on jax 0.10.2 and 0.11.2.
+    (("shaping_coef", 0.05),): {"0.10": "b7f1dfa1cc684ac7", "0.11": "b7f1dfa1cc684ac7"},
 }
 
 
@@ -68,10 +76,45 @@ def test_grid_random_streams_are_pinned(task, overrides):
     assert rollout_digest(task, **dict(overrides)) == PINNED[(task, overrides)]
 
 
-def test_catmouse_continuous_v0_physics_is_pinned():
+@pytest.mark.parametrize("overrides", list(CONTINUOUS_PINNED), ids=["default", "shaped"])
+def test_catmouse_continuous_v0_physics_is_pinned(overrides):
     minor = ".".join(jax.__version__.split(".")[:2])
-    assert minor in CONTINUOUS_PINNED, (
+    pinned = CONTINUOUS_PINNED[overrides]
+    assert minor in pinned, (
         f"no catmouse-continuous-v0 digest recorded for jax {jax.__version__}: run this test on "
         "the locked versions (requirements/*.lock) or record a digest after checking that v0's "
         "trajectories did not move")
-    assert rollout_digest("catmouse-continuous-v0", steps=40, num_envs=4) == CONTINUOUS_PINNED[minor]
+    assert rollout_digest("catmouse-continuous-v0", steps=40, num_envs=4, **dict(overrides)) == pinned[minor]
+
+
+@pytest.mark.parametrize("task,overrides", [
+    ("catmouse-grid-v0", {}), ("lumberjacks-grid-v0", {}), ("catmouse-grid-v0", {"rules": "paper-code"}),
+    ("lumberjacks-grid-v0", {"rules": "paper-code", "max_steps": 50}),
+    ("catmouse-continuous-v0", {"shaping_coef": 0.05}),
+], ids=["catmouse", "lumberjacks", "catmouse-paper", "lumberjacks-paper", "continuous-shaped"])
+def test_reward_terms_add_up_to_the_reward(task, overrides):
+    """info["reward/<term>"] ([n_agents] each) sum, in order, to the reward, on every step."""
+    env = Batched(AutoReset(swarm_bench.make(task, **overrides)), 8)
+    state, ts = jax.jit(env.reset)(jax.random.key(0))
+    step = jax.jit(env.step)
+    # Half the envs act at random, half chase greedily (so that catches and cuts happen).
+    greedy = jax.jit(lambda s, k: jax.vmap(env.env.greedy_actions)(s, jax.random.split(k, 8)))
+    key, seen = jax.random.key(1), {}
+    for _ in range(40):
+        key, k, kg = jax.random.split(key, 3)
+        shape = (8, *env.action_shape)
+        if hasattr(env.action_space, "n"):
+            actions = jax.random.randint(k, shape, 0, env.action_space.n)
+        else:
+            actions = jax.random.uniform(k, shape, minval=-1.0, maxval=1.0)
+        actions = jnp.where(jnp.arange(8).reshape((8,) + (1,) * (actions.ndim - 1)) < 4,
+                            actions, greedy(state, kg).astype(actions.dtype))
+        state, ts = step(state, actions)
+        terms = {k: np.asarray(v) for k, v in ts.info.items() if k.startswith(REWARD_TERM_PREFIX)}
+        assert all(v.shape == ts.reward.shape for v in terms.values())
+        # Exact for the integer-valued grid rewards; the shaping term may be fused (FMA) by XLA.
+        np.testing.assert_allclose(sum(terms.values()), np.asarray(ts.reward), rtol=1e-6, atol=1e-6)
+        for k, v in terms.items():
+            seen[k] = seen.get(k, False) or bool(np.any(v != 0))
+    # Every term actually happened at least once (catches/cuts, the step cost, shaping).
+    assert seen and all(seen.values()), seen

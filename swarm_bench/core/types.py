@@ -136,6 +136,33 @@ class Env:
         return f"<{type(self).__name__} {self.task_id} agents={self.num_agents}>"
 
 
+#: Prefix of the per-term reward entries of ``ts.info`` (``info["reward/catch"]`` ...).
+REWARD_TERM_PREFIX = "reward/"
+
+
+def reward_terms_info(terms: dict[str, jax.Array], n_agents: int) -> dict[str, jax.Array]:
+    """``ts.info`` entries ``reward/<term>`` (``[n_agents]`` float32) of a task's reward terms.
+
+    ``terms`` maps a term name (``"catch"``, ``"step_cost"``, ``"shaping"``, ...) to its
+    per-agent contribution; scalars are broadcast. The task's reward is
+    :func:`total_reward` of the same dict, so the entries always add up to it.
+    """
+    return {REWARD_TERM_PREFIX + k: jnp.broadcast_to(jnp.asarray(v, jnp.float32), (n_agents,))
+            for k, v in terms.items()}
+
+
+def total_reward(terms: dict[str, jax.Array], n_agents: int) -> jax.Array:
+    """``[n_agents]`` float32 sum of the reward terms, in the dict's order.
+
+    The order is the order in which each task always added its terms, so the total is
+    bit-identical to the task's reward before terms were reported separately.
+    """
+    out = None
+    for v in terms.values():
+        out = v if out is None else out + v
+    return jnp.broadcast_to(jnp.asarray(out, jnp.float32), (n_agents,))
+
+
 def sanitize_continuous(actions: jax.Array, low: float, high: float) -> tuple[jax.Array, jax.Array]:
     """Clip continuous ``actions`` to ``[low, high]`` and zero non-finite entries.
 

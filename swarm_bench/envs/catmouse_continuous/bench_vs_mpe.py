@@ -103,7 +103,7 @@ def bench_stages(n_cats: int, n_mice: int, batch: int, steps: int, reps: int) ->
             p = qpos.reshape(-1, 2)
             close = (pairwise_distance(p[:n], p[n:], "euclidean") <= c.catch_radius) & ~s.caught[None]
             s = s.replace(caught=s.caught | jnp.any(close, axis=0))
-            acc = acc + jnp.sum(env._get_reward(s, close))
+            acc = acc + sum(jnp.sum(v) for v in env._get_reward(s, close).values())
         if upto >= 4:
             info = locality_info(qpos.reshape(-1, 2)[:n], env.comm_radius, "euclidean")
             acc = acc + jnp.sum(info["components"])

@@ -166,7 +166,7 @@ class CatMouseContact(CatMouseContinuous):
     def reset(self, key: jax.Array) -> tuple[CatMouseContactState, object]:
         """Obstacles (footprint radii uniform in [min, max]), then cats, then mice, at rest, each
         placed clear of everything placed before it (mice also 2 catch radii from every cat)."""
-        n, m, k, c = self.num_agents, self.n_mice, self.n_obstacles, self.cfg
+        m, k, c = self.n_mice, self.n_obstacles, self.cfg
         key, k_rho, k_pos, k_h = jax.random.split(key, 4)
         rho = jax.random.uniform(k_rho, (k,), minval=c.obstacle_min_radius, maxval=c.obstacle_max_radius)
         pos = _spawn(k_pos, self._clearance(rho), self._bounds(rho), c.arena_size, SPAWN_CANDIDATES)
@@ -175,8 +175,8 @@ class CatMouseContact(CatMouseContinuous):
             key, jnp.int32(0), qpos, jnp.zeros_like(qpos), jnp.zeros_like(qpos),
             jnp.concatenate([pos[:k], rho[:, None]], axis=1),
             jax.random.uniform(k_h, (m,), maxval=2 * math.pi), jnp.zeros((m,), bool))
-        zero = jnp.zeros((n,), jnp.float32)
-        return state, self._timestep(state, zero, jnp.bool_(False), jnp.int32(0), jnp.int32(0))
+        return state, self._timestep(state, self.zero_reward_terms(), jnp.bool_(False), jnp.int32(0),
+                                     jnp.int32(0))
 
     def step(self, state: CatMouseContactState, actions: jax.Array):
         """One control step with ``actions`` ``[n_cats, 2]`` (force) or ``[n_cats, 1]`` (heading)."""

@@ -23,7 +23,14 @@ from swarm_bench._mjx import mjx
 from swarm_bench.core.config import param
 from swarm_bench.core.locality import locality_info, observation_mask, pairwise_distance
 from swarm_bench.core.spaces import layout_box
-from swarm_bench.core.types import Env, LocalityView, Timestep, sanitize_continuous
+from swarm_bench.core.types import (
+    Env,
+    LocalityView,
+    Timestep,
+    reward_terms_info,
+    sanitize_continuous,
+    total_reward,
+)
 from swarm_bench.envs.catmouse_continuous import mice
 from swarm_bench.envs.catmouse_continuous.scene import SceneParams, build_model, layout
 
@@ -148,8 +155,8 @@ class CatMouseContinuous(Env):
         qpos = jnp.concatenate([cat, mouse]).reshape(-1)
         state = CatMouseState(key, jnp.int32(0), qpos, jnp.zeros_like(qpos),
                               jax.random.uniform(kh, (m,), maxval=2 * math.pi), jnp.zeros((m,), bool))
-        zero = jnp.zeros((n,), jnp.float32)
-        return state, self._timestep(state, zero, jnp.bool_(False), jnp.int32(0), jnp.int32(0))
+        return state, self._timestep(state, self.zero_reward_terms(), jnp.bool_(False), jnp.int32(0),
+                                     jnp.int32(0))
 
     def step(self, state: CatMouseState, actions: jax.Array) -> tuple[CatMouseState, Timestep]:
         """One control step with ``actions`` ``[n_cats, 2]`` (force) or ``[n_cats, 1]`` (heading)."""
@@ -177,9 +184,9 @@ class CatMouseContinuous(Env):
         caught = state.caught | jnp.any(close, axis=0)
         qvel = qvel.reshape(-1, 2).at[n:].multiply(~caught[:, None]).reshape(-1)   # caught mice stop
         new = state.replace(key=key, t=state.t + 1, qpos=qpos, qvel=qvel, heading=heading, caught=caught)
-        reward = self._get_reward(new, close)
         terminated = jnp.all(caught) | ~ok
-        return new, self._timestep(new, reward, terminated, n_invalid, jnp.sum(~finite).astype(jnp.int32))
+        return new, self._timestep(new, self._get_reward(new, close), terminated, n_invalid,
+                                   jnp.sum(~finite).astype(jnp.int32))
 
     def global_state(self, state: CatMouseState) -> jax.Array:
         """``[4N + 5M + 1]``: positions / L, velocities / speed (cats then mice), caught, t / max_steps."""
@@ -252,24 +259,36 @@ class CatMouseContinuous(Env):
                                jnp.eye(n, dtype=f32)], -1)
         return jnp.concatenate([own, cats.reshape(n, -1), mice_f.reshape(n, -1)], -1).astype(f32)
 
-    def _get_reward(self, state: CatMouseState, close: jax.Array) -> jax.Array:
-        """``[N]``: step_cost + catch_reward * (mice this cat caught now) - shaping_coef *
+    def _get_reward(self, state: CatMouseState, close: jax.Array) -> dict[str, jax.Array]:
+        """Reward terms, each ``[N]`` (their sum, in this order, is the reward): ``step_cost``;
+        ``catch`` = catch_reward * (mice this cat caught now); ``shaping`` = -shaping_coef *
         (distance to the nearest seen uncaught mouse in m, obs_radius when none is seen)."""
         c, n = self.cfg, self.num_agents
-        r = c.step_cost + c.catch_reward * jnp.sum(close, axis=1).astype(jnp.float32)
+        terms = {"step_cost": jnp.full((n,), c.step_cost, jnp.float32),
+                 "catch": c.catch_reward * jnp.sum(close, axis=1).astype(jnp.float32)}
         if c.shaping_coef > 0:
             pos = state.qpos.reshape(-1, 2)
             seen = observation_mask(pos[:n], pos[n:], c.obs_radius, self.metric, ~state.caught)
             d = jnp.where(seen, pairwise_distance(pos[:n], pos[n:], self.metric), c.obs_radius)
-            r = r - c.shaping_coef * jnp.minimum(jnp.min(d, axis=1), c.obs_radius)
-        return r.astype(jnp.float32)
+            # r + (-x) is exactly r - x in IEEE arithmetic: the total is unchanged.
+            terms["shaping"] = -(c.shaping_coef * jnp.minimum(jnp.min(d, axis=1), c.obs_radius))
+        return terms
 
-    def _timestep(self, state, reward, terminated, n_invalid, nonfinite) -> Timestep:
+    def zero_reward_terms(self) -> dict[str, jax.Array]:
+        """Every reward term at zero (the reset timestep's), ``[N]`` each."""
+        zero = jnp.zeros((self.num_agents,), jnp.float32)
+        names = ("step_cost", "catch", "shaping") if self.cfg.shaping_coef > 0 else ("step_cost", "catch")
+        return dict.fromkeys(names, zero)
+
+    def _timestep(self, state, terms, terminated, n_invalid, nonfinite) -> Timestep:
+        """``terms``: :meth:`_get_reward`'s dict; the reward is their sum, ``info["reward/*"]`` each."""
+        n = self.num_agents
         truncated = (state.t >= self.cfg.max_steps) & ~terminated
-        info = locality_info(state.qpos.reshape(-1, 2)[: self.num_agents], self.comm_radius, self.metric)
+        info = locality_info(state.qpos.reshape(-1, 2)[:n], self.comm_radius, self.metric)
         info.update(caught=state.caught, n_caught=jnp.sum(state.caught).astype(jnp.int32),
                     invalid_actions=n_invalid, nonfinite=nonfinite)
-        return Timestep(self._get_obs(state), reward, terminated, truncated, info)
+        info.update(reward_terms_info(terms, n))
+        return Timestep(self._get_obs(state), total_reward(terms, n), terminated, truncated, info)
 
 
 def _drop_self(x: jax.Array) -> jax.Array:

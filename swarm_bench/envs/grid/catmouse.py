@@ -37,7 +37,7 @@ from gymnasium import spaces
 from swarm_bench.core import locality, rng
 from swarm_bench.core.config import param
 from swarm_bench.core.spaces import layout_box
-from swarm_bench.core.types import Env, LocalityView, Timestep
+from swarm_bench.core.types import Env, LocalityView, Timestep, reward_terms_info, total_reward
 from swarm_bench.envs.grid.common import (
     KING_MOVES,
     cell_counts,
@@ -138,7 +138,8 @@ class CatMouseGrid(Env):
             caught=jnp.zeros((cfg.n_mice,), bool),
         )
         zeros = jnp.zeros((cfg.n_cats,), jnp.float32)
-        return state, self._timestep(state, zeros, jnp.bool_(False), jnp.int32(0))
+        terms = {"step_cost": zeros, "catch": zeros}
+        return state, self._timestep(state, terms, jnp.bool_(False), jnp.int32(0))
 
     def step(self, state: CatMouseGridState, actions: jax.Array) -> tuple[CatMouseGridState, Timestep]:
         """Mice move, then cats move by ``actions`` ``[n_cats]`` int, then catches."""
@@ -155,11 +156,11 @@ class CatMouseGrid(Env):
         per_cat = jnp.sum(same & newly[None, :], axis=1).astype(jnp.float32)
         # The paper's code multiplied each catch by the number of agents.
         pay = self.cfg.catch_reward * (self.cfg.n_cats if self.cfg.rules == "paper-code" else 1)
-        reward = self.cfg.step_cost + pay * per_cat
+        terms = {"step_cost": self.cfg.step_cost, "catch": pay * per_cat}
         caught = state.caught | newly
         new = CatMouseGridState(key=key, t=state.t + 1, cat_pos=cat_pos, mouse_pos=mouse_pos, caught=caught)
         terminated = jnp.all(caught)
-        return new, self._timestep(new, reward, terminated, jnp.sum(newly).astype(jnp.int32))
+        return new, self._timestep(new, terms, terminated, jnp.sum(newly).astype(jnp.int32))
 
     def global_state(self, state: CatMouseGridState) -> jax.Array:
         """Cat and mouse count grids (row-major), cat positions in [0, 1], t / max_steps."""
@@ -247,10 +248,13 @@ class CatMouseGrid(Env):
         tfrac = jnp.full((cfg.n_cats, 1), state.t / cfg.max_steps, jnp.float32)
         return jnp.concatenate([cats, mice, own, ids, tfrac], axis=1)
 
-    def _timestep(self, state, reward, terminated, n_caught) -> Timestep:
+    def _timestep(self, state, terms, terminated, n_caught) -> Timestep:
+        """``terms``: the reward terms (``step_cost``, ``catch``), also reported in ``info``."""
+        n = self.cfg.n_cats
         truncated = (state.t >= self.cfg.max_steps) & ~terminated
         info = locality.locality_info(state.cat_pos, self.cfg.comm_radius, "chebyshev")
         info["caught"] = state.caught
         info["n_caught"] = n_caught
-        return Timestep(obs=self._get_obs(state), reward=reward.astype(jnp.float32),
+        info.update(reward_terms_info(terms, n))
+        return Timestep(obs=self._get_obs(state), reward=total_reward(terms, n),
                         terminated=terminated, truncated=truncated, info=info)

@@ -31,7 +31,7 @@ from gymnasium import spaces
 
 from swarm_bench.core.config import param
 from swarm_bench.core.locality import locality_info, observation_mask
-from swarm_bench.core.types import Env, LocalityView, Timestep
+from swarm_bench.core.types import Env, LocalityView, Timestep, reward_terms_info, total_reward
 from swarm_bench.envs.grid.common import (
     CROSS_MOVES,
     cell_counts,
@@ -172,8 +172,11 @@ class LumberjacksGrid(Env):
         time = jnp.broadcast_to(state.t.astype(jnp.float32) / cfg.max_steps, (n, 1))
         return jnp.concatenate([self._eye, pos, time, agents, trees], axis=-1)
 
-    def _info(self, state: LumberjacksState, trees_cut: jax.Array, invalid: jax.Array) -> dict:
+    def _info(self, state: LumberjacksState, trees_cut: jax.Array, invalid: jax.Array,
+              terms: dict) -> dict:
+        """Locality info, counters and the reward ``terms`` (``step_cost``, ``cut``) as ``reward/*``."""
         info = locality_info(state.agent_pos, self.comm_radius, self.metric)
+        info.update(reward_terms_info(terms, self.cfg.n_agents))
         info["trees_cut"] = trees_cut.astype(jnp.int32)
         info["trees_left"] = jnp.sum(~state.tree_cut).astype(jnp.int32)
         info["invalid_actions"] = invalid.astype(jnp.int32)
@@ -208,7 +211,7 @@ class LumberjacksGrid(Env):
                                  tree_strength=strength, tree_cut=jnp.zeros((m,), bool))
         ts = Timestep(obs=self._observe(state), reward=jnp.zeros((n,), jnp.float32),
                       terminated=jnp.bool_(False), truncated=jnp.bool_(False),
-                      info=self._info(state, jnp.int32(0), jnp.int32(0)))
+                      info=self._info(state, jnp.int32(0), jnp.int32(0), {"step_cost": 0.0, "cut": 0.0}))
         return state, ts
 
     def step(self, state: LumberjacksState, actions: jax.Array) -> tuple[LumberjacksState, Timestep]:
@@ -236,15 +239,15 @@ class LumberjacksGrid(Env):
             paid = jnp.broadcast_to(jnp.sum(cut_now).astype(jnp.float32), (cfg.n_agents,))
         else:
             paid = jnp.sum(on & cut_now[None, :], axis=1).astype(jnp.float32)  # 0 or 1 per agent
-        reward = cfg.step_reward + cfg.tree_reward * paid
+        terms = {"step_cost": cfg.step_reward, "cut": cfg.tree_reward * paid}
         t = state.t + 1
         tree_cut = state.tree_cut | cut_now
         new = state.replace(t=t, agent_pos=pos, tree_cut=tree_cut)
         terminated = jnp.all(tree_cut)
         truncated = (t >= cfg.max_steps) & ~terminated
-        ts = Timestep(obs=self._observe(new), reward=reward.astype(jnp.float32),
+        ts = Timestep(obs=self._observe(new), reward=total_reward(terms, cfg.n_agents),
                       terminated=terminated, truncated=truncated,
-                      info=self._info(new, jnp.sum(cut_now), jnp.sum(~valid)))
+                      info=self._info(new, jnp.sum(cut_now), jnp.sum(~valid), terms))
         return new, ts
 
     def global_state(self, state: LumberjacksState) -> jax.Array:
