@@ -90,3 +90,16 @@ def test_cli_list_table_and_verbose_hash(capsys):
 def test_cli_reports_bad_input_cleanly(capsys):
     assert main(["bench", "no-such-task", "--batch", "1", "--steps", "1"]) == 2
     assert "unknown task" in capsys.readouterr().err
+
+
+def test_gymnasium_does_not_call_a_stable_version_out_of_date():
+    # A preview version registered under the same Gymnasium name would make Gymnasium warn
+    # that the stable version users should pick is outdated.
+    import warnings
+
+    import gymnasium
+
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        gymnasium.make(swarm_bench.registry.resolve("catmouse-continuous").gym_id).close()
+    assert not [w for w in caught if "out of date" in str(w.message)], [str(w.message) for w in caught]
