@@ -7,7 +7,7 @@
 #   2. A fresh virtualenv .venv-test (never the Quickstart's .venv) with the exact, hashed
 #      lock requirements/dev.lock (what our numbers were measured with), then this checkout
 #      in editable mode without dependencies (everything came from the lock).
-#   3. pytest over the whole suite.
+#   3. pytest over the whole suite, on 2 workers (pytest-xdist).
 set -euo pipefail
 cd "$(dirname "$0")/.."
 
@@ -36,4 +36,6 @@ python3 -m venv "$VENV"
 "$VENV/bin/python" -m pip install -q --disable-pip-version-check --require-hashes --no-deps \
     -r requirements/nodeps.lock
 "$VENV/bin/python" -m pip install -q --disable-pip-version-check --no-deps --no-build-isolation -e .
-exec "$VENV/bin/python" -m pytest -q "$@"
+# Two workers, one test file each at a time: most of the suite's time is single-threaded
+# JAX compilation, so the 2-core CI machine runs it in about half the wall time.
+exec "$VENV/bin/python" -m pytest -q -n 2 --dist loadfile "$@"

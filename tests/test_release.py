@@ -1,12 +1,10 @@
-"""Release readiness: the sdist and wheel pass ``twine check``, and the wheel holds every
-package and data file of the checkout."""
+"""Release readiness: every package of the checkout is listed for the wheel (the sdist and
+wheel builds and ``twine check`` are in tests/test_wheel_install.py, beside the other
+build from the checkout: two builds in parallel test workers would share build/)."""
 
 from __future__ import annotations
 
-import subprocess
-import sys
 import tomllib
-import zipfile
 from pathlib import Path
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -30,19 +28,3 @@ def test_every_python_package_of_the_checkout_is_listed_for_the_wheel():
         found.add(dotted)
     missing = found - _listed_packages()
     assert not missing, f"add {sorted(missing)} to [tool.setuptools] packages in pyproject.toml"
-
-
-def test_sdist_and_wheel_pass_twine_check_and_ship_the_data(tmp_path):
-    subprocess.run([sys.executable, "-m", "build", "--sdist", "--wheel", "--no-isolation", "--outdir",
-                    str(tmp_path), str(ROOT)], check=True, capture_output=True, text=True, cwd=tmp_path)
-    dists = sorted(str(p) for p in tmp_path.iterdir() if p.suffix in (".whl", ".gz"))
-    assert len(dists) == 2, dists
-    res = subprocess.run([sys.executable, "-m", "twine", "check", "--strict", *dists],
-                         capture_output=True, text=True, timeout=120)
-    assert res.returncode == 0, res.stdout + res.stderr
-    (wheel,) = [d for d in dists if d.endswith(".whl")]
-    names = set(zipfile.ZipFile(wheel).namelist())
-    for data in ("swarm_bench/tasks/catmouse-continuous-v0.toml", "swarm_bench/models/arena.xml",
-                 "swarm_bench/boards/swarm-300k.toml", "swarm_bench/py.typed",
-                 "swarm_bench/baselines/configs/ippo.toml"):
-        assert data in names, f"the wheel lacks {data}"

@@ -17,6 +17,7 @@ import site
 import subprocess
 import sys
 import sysconfig
+import zipfile
 from pathlib import Path
 
 import swarm_bench
@@ -123,3 +124,19 @@ def test_wheel_installs_and_runs(tmp_path):
                          capture_output=True, text=True, timeout=240)
     assert res.returncode == 0, res.stdout + res.stderr
     assert "WHEEL-OK" in res.stdout
+
+
+def test_sdist_and_wheel_pass_twine_check_and_ship_the_data(tmp_path):
+    subprocess.run([sys.executable, "-m", "build", "--sdist", "--wheel", "--no-isolation", "--outdir",
+                    str(tmp_path), str(ROOT)], check=True, capture_output=True, text=True, cwd=tmp_path)
+    dists = sorted(str(p) for p in tmp_path.iterdir() if p.suffix in (".whl", ".gz"))
+    assert len(dists) == 2, dists
+    res = subprocess.run([sys.executable, "-m", "twine", "check", "--strict", *dists],
+                         capture_output=True, text=True, timeout=120)
+    assert res.returncode == 0, res.stdout + res.stderr
+    (wheel,) = [d for d in dists if d.endswith(".whl")]
+    names = set(zipfile.ZipFile(wheel).namelist())
+    for data in ("swarm_bench/tasks/catmouse-continuous-v0.toml", "swarm_bench/models/arena.xml",
+                 "swarm_bench/boards/swarm-300k.toml", "swarm_bench/py.typed",
+                 "swarm_bench/baselines/configs/ippo.toml"):
+        assert data in names, f"the wheel lacks {data}"
