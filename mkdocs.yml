@@ -31,6 +31,7 @@ nav:
   - Experiments: experiments.md
   - Leaderboard: leaderboard.md
   - Performance: performance.md
+  - Architecture: architecture.md
   - API reference: api.md
 plugins:
   - search
