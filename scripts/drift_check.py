@@ -51,20 +51,6 @@ for tid in swarm_bench.task_ids():
     print("stepped", tid, tuple(ts.obs.shape))
 """
 
-# What the lock pins for the running interpreter, evaluated inside the scratch venv
-# (``packaging`` is there: matplotlib depends on it).
-READ_LOCK = r"""
-import json, re, sys
-from packaging.markers import Marker
-pins = {}
-for line in open(sys.argv[1], encoding="utf-8"):
-    m = re.match(r"^([A-Za-z0-9_.\-]+)==([^ ;\\]+)\s*(?:;\s*([^\\]+?))?\s*\\?$", line.rstrip())
-    if m and (m.group(3) is None or Marker(m.group(3)).evaluate()):
-        pins[m.group(1).lower().replace("_", "-")] = m.group(2)
-print(json.dumps(pins))
-"""
-
-
 def sh(cmd: list[str], cwd: Path, env: dict[str, str], timeout: float = 900) -> subprocess.CompletedProcess:
     """Run ``cmd``; returns the completed process (never raises on a non-zero exit)."""
     return subprocess.run(cmd, cwd=cwd, env=env, capture_output=True, text=True, timeout=timeout)
@@ -75,11 +61,33 @@ def normalise(name: str) -> str:
     return re.sub(r"[-_.]+", "-", name).lower()
 
 
+def lock_pins(path: Path) -> dict[str, tuple[str, list[str]]]:
+    """``{normalised name: (version, sha256 hashes)}`` of the pins of the lock at ``path``
+    whose environment markers hold for the running interpreter.
+
+    Also used by tests/test_install_contract.py. Needs ``packaging`` (matplotlib depends
+    on it, so every swarm-bench environment has it).
+    """
+    from packaging.markers import Marker
+
+    out = {}
+    for entry in re.split(r"\n(?=[A-Za-z0-9])", Path(path).read_text(encoding="utf-8")):
+        m = re.match(r"^([A-Za-z0-9_.\-]+)==([^ ;\\\n]+)[ \\]*(?:;\s*([^\\\n]+?))?\s*\\?\n", entry + "\n")
+        if m and (m.group(3) is None or Marker(m.group(3)).evaluate()):
+            out[normalise(m.group(1))] = (m.group(2), re.findall(r"sha256:[0-9a-f]{64}", entry))
+    return out
+
+
 def main(argv: list[str] | None = None) -> int:
     """Run the drift check; returns 0 when the newest allowed releases work, else 1."""
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--keep", metavar="DIR", default=None, help="build the scratch venv in DIR and keep it")
+    ap.add_argument("--pins", metavar="LOCK", default=None,
+                    help="only print the pins of LOCK that apply to this interpreter, as JSON")
     args = ap.parse_args(argv)
+    if args.pins:  # run by the scratch venv's interpreter, whose markers are the ones that count
+        print(json.dumps({k: v for k, (v, _) in lock_pins(Path(args.pins)).items()}))
+        return 0
     work = Path(args.keep) if args.keep else Path(tempfile.mkdtemp(prefix="swarm-bench-drift-"))
     work.mkdir(parents=True, exist_ok=True)
     venv, outside = work / "venv", work / "elsewhere"
@@ -98,7 +106,7 @@ def main(argv: list[str] | None = None) -> int:
             return report(["pip install of the newest allowed versions failed (see above)"], {}, {})
         got = {normalise(p["name"]): p["version"] for p in json.loads(
             sh([str(bin_ / "python"), "-m", "pip", "list", "--format", "json"], outside, env).stdout)}
-        pins = json.loads(sh([str(bin_ / "python"), "-c", READ_LOCK, str(LOCK)], outside, env).stdout)
+        pins = json.loads(sh([str(bin_ / "python"), __file__, "--pins", str(LOCK)], outside, env).stdout)
         failures = smoke(bin_, outside, env)
         print(f"drift check: {len(got)} packages installed without the lock, "
               f"smoke in {time.time() - t0:.0f} s")

@@ -7,6 +7,7 @@ These tests read the files a user reads (README.md, pyproject.toml, requirements
 from __future__ import annotations
 
 import importlib.metadata as md
+import importlib.util
 import json
 import os
 import re
@@ -18,7 +19,6 @@ import tomllib
 from pathlib import Path
 
 import pytest
-from packaging.markers import Marker
 from packaging.requirements import Requirement
 from packaging.version import Version
 
@@ -28,6 +28,10 @@ ROOT = Path(__file__).resolve().parents[1]
 README = (ROOT / "README.md").read_text(encoding="utf-8")
 PYPROJECT = tomllib.loads((ROOT / "pyproject.toml").read_text(encoding="utf-8"))
 SWARM_BENCH = str(Path(sys.executable).parent / "swarm-bench")
+# The lock reader of scripts/drift_check.py (a script, not a package module).
+_spec = importlib.util.spec_from_file_location("drift_check", ROOT / "scripts" / "drift_check.py")
+_drift = importlib.util.module_from_spec(_spec)
+_spec.loader.exec_module(_drift)
 
 
 def _section(title: str) -> str:
@@ -42,16 +46,7 @@ def _blocks(text: str, lang: str) -> list[str]:
 
 def _lock(name: str) -> dict[str, tuple[str, list[str]]]:
     """``{package: (version, hashes)}`` of the pins in requirements/<name> that apply here."""
-    text = (ROOT / "requirements" / name).read_text(encoding="utf-8")
-    out = {}
-    for entry in re.split(r"\n(?=[A-Za-z0-9])", text):
-        m = re.match(r"^([A-Za-z0-9_.\-]+)==([^ ;\\\n]+)[ \\]*(?:;\s*([^\\\n]+?))?\s*\\?\n", entry + "\n")
-        if not m:
-            continue
-        if m.group(3) is None or Marker(m.group(3)).evaluate():
-            name = re.sub(r"[-_.]+", "-", m.group(1)).lower()
-            out[name] = (m.group(2), re.findall(r"sha256:[0-9a-f]{64}", entry))
-    return out
+    return _drift.lock_pins(ROOT / "requirements" / name)
 
 
 # --- the two commands -----------------------------------------------------------------
