@@ -28,7 +28,7 @@ import swarm_bench
 from swarm_bench.core.locality import locality_info
 from swarm_bench.core.wrappers import AutoReset, Batched
 from swarm_bench.envs.catmouse_continuous import mice
-from swarm_bench.envs.catmouse_continuous.bench_vs_mpe import _import_simple_tag, _timeit
+from swarm_bench.envs.catmouse_continuous.bench_vs_mpe import _import_simple_tag, _timeit, stage_rate
 from swarm_bench.envs.catmouse_continuous.soundness import measure
 
 #: (cats, mice) -> (arena side used for v1, batches tried). 64 + 32 needs a 6 m arena to pass
@@ -248,16 +248,8 @@ def part_stages(a) -> None:
         return s, acc
 
     for upto, name in enumerate(("physics", "+mice", "+obs", "+graph")):
-        @jax.jit
-        def roll(state, key, upto=upto):
-            def body(carry, k):
-                s, acc = carry
-                act = jax.random.uniform(k, (b, n, 2), minval=-1.0, maxval=1.0)
-                s, x = jax.vmap(lambda s_, a_: partial(s_, a_, upto))(s, act)
-                return (s, acc + jnp.sum(x)), None
-            return jax.lax.scan(body, (state, jnp.float32(0)), jax.random.split(key, a.steps))[0]
         emit(part="stages", cats=n, mice=m, batch=b, stage=name,
-             rate=b * a.steps / _timeit(roll, (state, jax.random.key(1)), a.reps))
+             rate=stage_rate(partial, upto, state, b, n, a.steps, a.reps))
 
 
 def part_speed(a) -> None:

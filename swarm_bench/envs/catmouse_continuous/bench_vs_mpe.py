@@ -111,16 +111,7 @@ def bench_stages(n_cats: int, n_mice: int, batch: int, steps: int, reps: int) ->
 
     out = {}
     for upto, name in enumerate(["physics", "+mice", "+obs", "+reward", "+graph"]):
-        @jax.jit
-        def run(state, key, upto=upto):
-            def body(cr, k):
-                s, acc = cr
-                a = jax.random.uniform(k, (batch, n, 2), minval=-1.0, maxval=1.0)
-                s, x = jax.vmap(lambda s_, a_: partial_step(s_, a_, upto))(s, a)
-                return (s, acc + jnp.sum(x)), None
-            (s, acc), _ = jax.lax.scan(body, (state, jnp.float32(0)), jax.random.split(key, steps))
-            return s, acc
-        out[name] = batch * steps / _timeit(run, (state, jax.random.key(1)), reps)
+        out[name] = stage_rate(partial_step, upto, state, batch, n, steps, reps)
     # The full env step (what users call), for comparison with "+graph".
     # Physics-only A/B of model options (same scan as "physics").
     import mujoco
@@ -153,6 +144,22 @@ def bench_stages(n_cats: int, n_mice: int, batch: int, steps: int, reps: int) ->
                                                                        compacted=False)
     out["Batched(AutoReset(env)) (compacted reset)"] = bench_ours(n_cats, n_mice, batch, steps, reps)
     return out
+
+
+def stage_rate(partial_step, upto: int, state, batch: int, n_cats: int, steps: int, reps: int) -> float:
+    """Env-steps/s of ``partial_step(state, actions, upto)`` (one env's step cut after stage
+    ``upto``, returning ``(state, x)``), vmapped over ``batch`` envs in a jitted scan of
+    ``steps`` steps under uniform random force actions ``[batch, n_cats, 2]``. Every ``x`` is
+    summed into the output, so XLA cannot drop the stage being timed."""
+    @jax.jit
+    def run(state, key):
+        def body(cr, k):
+            s, acc = cr
+            a = jax.random.uniform(k, (batch, n_cats, 2), minval=-1.0, maxval=1.0)
+            s, x = jax.vmap(lambda s_, a_: partial_step(s_, a_, upto))(s, a)
+            return (s, acc + jnp.sum(x)), None
+        return jax.lax.scan(body, (state, jnp.float32(0)), jax.random.split(key, steps))[0]
+    return batch * steps / _timeit(run, (state, jax.random.key(1)), reps)
 
 
 def _import_simple_tag():
