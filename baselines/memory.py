@@ -9,7 +9,7 @@ from __future__ import annotations
 import dataclasses
 from typing import Any
 
-from swarm_bench.bench import is_out_of_memory
+from swarm_bench.core.device_memory import is_out_of_memory
 
 
 def out_of_memory_line(run_dir: Any) -> str:

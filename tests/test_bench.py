@@ -6,7 +6,7 @@ import json
 
 import pytest
 
-from swarm_bench import bench
+from swarm_bench.benchmarks import throughput
 from swarm_bench.cli import main
 
 FIELDS = {"task", "config_hash", "batch", "steps", "repeats", "num_agents", "compile_s", "best_s",
@@ -58,7 +58,22 @@ def test_bench_cli_errors(argv, words, capsys):
 
 
 def test_bench_task_function():
-    res = bench.bench_task("lumberjacks-grid-v0", [2], steps=3, repeats=1)
+    res = throughput.bench_task("lumberjacks-grid-v0", [2], steps=3, repeats=1)
     assert len(res) == 1 and res[0]["batch"] == 2 and res[0]["num_agents"] == 2
     assert res[0]["env_steps_per_s"] > 0
-    assert bench.parse_batches(" 1, 64 ,1024") == [1, 64, 1024]
+    assert throughput.parse_batches(" 1, 64 ,1024") == [1, 64, 1024]
+
+
+def test_every_benchmark_harness_imports():
+    # The harnesses run only by hand (python -m ...) or on a GPU: importing each one here
+    # catches a move or rename that would break their imports.
+    import importlib
+    import pkgutil
+
+    import swarm_bench.benchmarks as benchmarks
+
+    names = [m.name for m in pkgutil.iter_modules(benchmarks.__path__)]
+    assert {"throughput", "adapters", "bench_vs_mpe", "bench_v1"} <= set(names)
+    for name in names:
+        mod = importlib.import_module(f"swarm_bench.benchmarks.{name}")
+        assert mod.__doc__, name

@@ -17,7 +17,8 @@ import numpy as np
 import pytest
 
 import swarm_bench
-from swarm_bench import bench, cli
+from swarm_bench import cli
+from swarm_bench.benchmarks import throughput
 
 
 def _one_line_error(capsys, command: str) -> str:
@@ -66,14 +67,14 @@ def test_unwritable_out_is_one_line(capsys):
 
 
 def test_bench_out_of_memory_names_the_largest_batch_that_fit(capsys, monkeypatch):
-    real = bench._measure
+    real = throughput._measure
 
     def measure(task_id, overrides, batch, *args):
         if batch > 1000:  # the device of this test holds at most 1000 envs
             raise jax.errors.JaxRuntimeError(f"RESOURCE_EXHAUSTED: Out of memory allocating {batch} envs")
         return real(task_id, overrides, batch, *args)
 
-    monkeypatch.setattr(bench, "_measure", measure)
+    monkeypatch.setattr(throughput, "_measure", measure)
     argv = ["bench", "catmouse-grid", "max_steps=5", "--steps", "2", "--repeats", "1"]
     assert cli.main([*argv, "--batch", "200000000"]) == 2
     err = _one_line_error(capsys, "bench")
@@ -88,7 +89,7 @@ def test_other_runtime_errors_are_not_disguised(monkeypatch):
     def boom(*args):
         raise RuntimeError("something else broke")
 
-    monkeypatch.setattr(bench, "_measure", boom)
+    monkeypatch.setattr(throughput, "_measure", boom)
     with pytest.raises(RuntimeError, match="something else"):
         cli.main(["bench", "catmouse-grid", "--batch", "4", "--steps", "1", "--repeats", "1"])
 

@@ -1,6 +1,6 @@
 """Steps/s of the ecosystem adapters next to the functional API (docs/perf-adapters-cpu.md).
 
-    JAX_PLATFORMS=cpu python -m swarm_bench.adapters_bench --tasks catmouse-grid-v0 --seconds 2
+    JAX_PLATFORMS=cpu python -m swarm_bench.benchmarks.adapters --tasks catmouse-grid-v0 --seconds 2
 
 For each task it times, after one warm-up call (compilation excluded):
 
@@ -14,8 +14,7 @@ For each task it times, after one warm-up call (compilation excluded):
 
 Env-steps/s count every sub-environment (``N`` per batched step). Actions are drawn
 before timing so only the env and the adapter are measured. Run it as a module
-(``python -m``): running the file directly would let ``swarm_bench/gymnasium.py`` shadow
-the ``gymnasium`` package.
+(``python -m``), like every harness in :mod:`swarm_bench.benchmarks`.
 """
 
 from __future__ import annotations

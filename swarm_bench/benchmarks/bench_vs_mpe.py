@@ -1,6 +1,6 @@
 """Throughput of catmouse-continuous vs JaxMARL MPE simple_tag, and a per-stage profile.
 
-    XLA_PYTHON_CLIENT_PREALLOCATE=false python -m swarm_bench.envs.catmouse_continuous.bench_vs_mpe \
+    XLA_PYTHON_CLIENT_PREALLOCATE=false python -m swarm_bench.benchmarks.bench_vs_mpe \
         --out results.json
 
 Each measurement jit-compiles one ``lax.scan`` of ``--steps`` env steps over a ``vmap``-ed

@@ -1,7 +1,7 @@
 """GPU measurements of catmouse-continuous-v1 (issue 18): speed vs MPE and v0, JAX vs Warp
 agreement, soundness, solver settings and a stage profile, in one process.
 
-    XLA_PYTHON_CLIENT_PREALLOCATE=false python -m swarm_bench.envs.catmouse_continuous.bench_v1 \
+    XLA_PYTHON_CLIENT_PREALLOCATE=false python -m swarm_bench.benchmarks.bench_v1 \
         --parts agree,sound,settings,stages,speed --out $OUT/v1.json
 
 Throughput protocol (as ``bench_vs_mpe``): one jitted ``lax.scan`` of ``--steps`` steps over a
@@ -25,10 +25,10 @@ import jax
 import jax.numpy as jnp
 
 import swarm_bench
+from swarm_bench.benchmarks.bench_vs_mpe import _import_simple_tag, _timeit, stage_rate
 from swarm_bench.core.locality import locality_info
 from swarm_bench.core.wrappers import AutoReset, Batched
 from swarm_bench.envs.catmouse_continuous import mice
-from swarm_bench.envs.catmouse_continuous.bench_vs_mpe import _import_simple_tag, _timeit, stage_rate
 from swarm_bench.envs.catmouse_continuous.soundness import measure
 
 #: (cats, mice) -> (arena side used for v1, batches tried). 64 + 32 needs a 6 m arena to pass
@@ -291,7 +291,7 @@ def main(argv: list[str] | None = None) -> int:
     WARP, DIV = a.impl, p_div
     emit(meta=True, device=str(jax.devices()[0].device_kind), jax=jax.__version__,
          date=datetime.datetime.now(datetime.UTC).isoformat(timespec="minutes"),
-         command=" ".join(["python -m", "swarm_bench.envs.catmouse_continuous.bench_v1", *sys.argv[1:]]))
+         command=" ".join(["python -m", "swarm_bench.benchmarks.bench_v1", *sys.argv[1:]]))
     parts = {"raw": part_raw, "agree": part_agree, "sound": part_sound, "settings": part_settings,
              "stages": part_stages, "speed": part_speed}
     for name in a.parts.split(","):
