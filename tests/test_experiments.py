@@ -119,10 +119,16 @@ def test_driver_runs_resumes_and_reports_a_two_cell_grid_on_cpu(tmp_path):
     out = tmp_path / "out"
     plan = load_plan(path)
     (ra, a), (rb, b) = plan.runs().items()
-    first = _cli("experiment", "run", str(path), "--out", str(out), "--no-progress", cwd=tmp_path)
-    assert first.returncode == 0, first.stderr[-3000:]
-    assert "[1/2]" in first.stdout and "[2/2]" in first.stdout and "2 started" in first.stdout
+    # Two worker processes share the grid (they compile in parallel on a GPU host): each run
+    # is trained by exactly one of them, and the resume below must reproduce its bytes.
+    first = _cli("experiment", "run", str(path), "--out", str(out), "--jobs", "2", cwd=tmp_path)
+    assert first.returncode == 0, first.stdout[-3000:] + first.stderr[-3000:]
+    assert "[w0] " in first.stdout and "[w1] " in first.stdout
+    started = [ln for ln in first.stdout.splitlines() if ": starting (" in ln]
+    assert len(started) == 2
+    assert sorted(sum(f"{c.variant})" in ln for ln in started) for c in (a[0], b[0])) == [1, 1]
     assert status(out, ra) == status(out, rb) == "done"
+    assert len(list((out / "claims").iterdir())) == 2  # one claim lock per run, released
     assert any((out / "jax-cache").iterdir())  # the persistent compilation cache was written
     for rid, n_mice in ((ra, 2), (rb, 3)):
         cfg = json.loads((run_dir_of(out, rid) / "config.json").read_text())
@@ -194,6 +200,30 @@ def test_train_max_is_the_best_window_of_500_consecutive_training_episodes(tmp_p
     (tmp_path / "train_episodes.jsonl").write_text("".join(json.dumps(r) + "\n" for r in rows))
     with pytest.raises(ValueError, match="seed 4 finished no training episode"):
         train_max(tmp_path)
+
+
+def test_a_claimed_run_is_left_to_the_worker_that_holds_it(tmp_path):
+    from swarm_bench.experiments.runner import run_plan
+    from swarm_bench.experiments.workers import parse_jobs, release, try_claim, worker_env
+
+    plan = load_plan(write(tmp_path, TINY))
+    out = tmp_path / "out"
+    fds = [try_claim(out, rid) for rid in plan.runs()]
+    assert None not in fds and try_claim(out, next(iter(plan.runs()))) is None  # held: not twice
+    counts = run_plan(plan, out, progress=False, log=lambda _: None, claim=True)
+    assert counts == {"runs": 2, "skipped": 0, "resumed": 0, "started": 0, "claimed": 2}
+    assert not (out / "runs").exists()  # nothing trained, nothing written for the claimed runs
+    for fd in fds:
+        release(fd)
+    fd = try_claim(out, next(iter(plan.runs())))  # released claims can be taken again
+    assert fd is not None
+    release(fd)
+    assert worker_env(4, {})["XLA_PYTHON_CLIENT_MEM_FRACTION"] == "0.225"
+    assert "XLA_PYTHON_CLIENT_MEM_FRACTION" not in worker_env(4, {"XLA_PYTHON_CLIENT_PREALLOCATE": "false"})
+    assert parse_jobs("3") == 3 and parse_jobs("auto") >= 1
+    for bad in ("0", "-2", "many"):
+        with pytest.raises(ValueError, match="--jobs"):
+            parse_jobs(bad)
 
 
 def test_shards_split_the_paper_grid_without_overlap():

@@ -30,6 +30,7 @@ from typing import Any
 
 from swarm_bench.core.io import atomic_write_json
 from swarm_bench.experiments.spec import Cell, Plan
+from swarm_bench.experiments.workers import release, try_claim
 
 DONE_NAME = "experiment_done.json"
 
@@ -125,23 +126,23 @@ def write_plan(out: Path, plan: Plan) -> None:
 
 
 def run_plan(plan: Plan, out: str | Path, progress: bool = True, log: Callable[[str], Any] = print,
-             cache_dir: str | Path | None = None, shard: tuple[int, int] | None = None) -> dict[str, int]:
+             cache_dir: str | Path | None = None, shard: tuple[int, int] | None = None,
+             claim: bool = False) -> dict[str, int]:
     """Train every run of ``plan`` (of ``shard``, see :func:`shard_runs`) not yet finished.
 
     Returns counts of what happened.
 
-    ``{"runs": N, "skipped": finished before, "resumed": continued, "started": new}``.
+    ``{"runs": N, "skipped": finished before, "resumed": continued, "started": new,
+    "claimed": taken by another worker}``. With ``claim`` (one of several workers, see
+    :mod:`.workers`) a run whose claim lock another process holds is left to it.
     Each run's own progress bar shows its env steps; one line per run shows where the
     whole grid stands (runs done / total, elapsed, an estimate of what is left).
     """
-    from swarm_bench.baselines.driver import resume_run, start_run
-    from swarm_bench.baselines.run import new_run
-
     out = Path(out)
     write_plan(out, plan)
     enable_compilation_cache(cache_dir if cache_dir is not None else out / "jax-cache")
     runs = shard_runs(ordered_runs(plan), shard)
-    counts = {"runs": len(runs), "skipped": 0, "resumed": 0, "started": 0}
+    counts = {"runs": len(runs), "skipped": 0, "resumed": 0, "started": 0, "claimed": 0}
     todo_steps = {rid: cell.env_steps * len(cell.seeds) for rid, cell in runs if status(out, rid) != "done"}
     total_steps, done_steps, t0 = sum(todo_steps.values()), 0, time.time()
     for i, (rid, cell) in enumerate(runs, 1):
@@ -151,24 +152,45 @@ def run_plan(plan: Plan, out: str | Path, progress: bool = True, log: Callable[[
             counts["skipped"] += 1
             log(f"{where}: done before, skipped")
             continue
-        elapsed = time.time() - t0
-        left = elapsed / max(done_steps, 1) * (total_steps - done_steps) / 60
-        eta = f", about {left:.1f} min left" if done_steps else ""
-        log(f"{where}: {'resuming' if st == 'partial' else 'starting'} "
-            f"({done_steps:,}/{total_steps:,} env steps of this session done{eta})")
-        d = run_dir_of(out, rid)
-        if st == "partial":
-            resume_run(d, progress=progress, log=log)
-            counts["resumed"] += 1
-        else:
-            run_cfg, env, setup = new_run(cell.task, dict(cell.task_overrides), cell.algo,
-                                          dict(cell.algo_overrides), list(cell.seeds), cell.env_steps,
-                                          cell.eval_every, cell.eval_episodes)
-            run_cfg["experiment_run_id"] = rid
-            start_run(d, run_cfg, env, setup, progress=progress, log=log)
-            counts["started"] += 1
-        atomic_write_json(d / DONE_NAME, {"run_id": rid, "finished": time.strftime("%Y-%m-%dT%H:%M:%S%z")})
+        fd = try_claim(out, rid) if claim else None
+        if claim and fd is None:
+            counts["claimed"] += 1
+            continue
+        try:
+            _run_one(out, rid, cell, where, progress, log, done_steps, total_steps, t0, counts)
+        finally:
+            release(fd)
         done_steps += todo_steps[rid]
     log(f"experiment: {counts['runs']} runs ({counts['skipped']} already done, {counts['resumed']} resumed, "
-        f"{counts['started']} started) in {time.time() - t0:.0f} s -> {out}")
+        f"{counts['started']} started, {counts['claimed']} left to other workers) "
+        f"in {time.time() - t0:.0f} s -> {out}")
     return counts
+
+
+def _run_one(out: Path, rid: str, cell: Cell, where: str, progress: bool, log: Callable[[str], Any],
+             done_steps: int, total_steps: int, t0: float, counts: dict[str, int]) -> None:
+    """Start or resume one run and mark it done."""
+    from swarm_bench.baselines.driver import resume_run, start_run
+    from swarm_bench.baselines.run import new_run
+
+    st = status(out, rid)  # again under the claim: another worker may have finished or started it
+    if st == "done":
+        counts["skipped"] += 1
+        return
+    elapsed = time.time() - t0
+    left = elapsed / max(done_steps, 1) * (total_steps - done_steps) / 60
+    eta = f", about {left:.1f} min left" if done_steps else ""
+    log(f"{where}: {'resuming' if st == 'partial' else 'starting'} "
+        f"({done_steps:,}/{total_steps:,} env steps of this session done{eta})")
+    d = run_dir_of(out, rid)
+    if st == "partial":
+        resume_run(d, progress=progress, log=log)
+        counts["resumed"] += 1
+    else:
+        run_cfg, env, setup = new_run(cell.task, dict(cell.task_overrides), cell.algo,
+                                      dict(cell.algo_overrides), list(cell.seeds), cell.env_steps,
+                                      cell.eval_every, cell.eval_episodes)
+        run_cfg["experiment_run_id"] = rid
+        start_run(d, run_cfg, env, setup, progress=progress, log=log)
+        counts["started"] += 1
+    atomic_write_json(d / DONE_NAME, {"run_id": rid, "finished": time.strftime("%Y-%m-%dT%H:%M:%S%z")})
