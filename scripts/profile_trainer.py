@@ -105,14 +105,14 @@ def main() -> None:
     p.add_argument("--variants", default="catmouse-grid/ippo")
     p.add_argument("--seeds", type=int, default=10)
     p.add_argument("--chunk", type=int, default=10)
-    p.add_argument("--no-phases", action="store_true")
+    p.add_argument("--phases", type=int, default=1, help="split the first N variants into their phases")
     p.add_argument("--out", default=None)
     a = p.parse_args()
     rows = []
-    for v in a.variants.split(","):
+    for i, v in enumerate(a.variants.split(",")):
         task, algo, to, ao = parse_variant(v)
         t = time.perf_counter()
-        row = profile(task, algo, to, ao, a.seeds, a.chunk, not a.no_phases)
+        row = profile(task, algo, to, ao, a.seeds, a.chunk, i < a.phases)
         row["variant"] = v
         row["wall_s"] = time.perf_counter() - t
         rows.append(row)
