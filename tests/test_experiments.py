@@ -257,3 +257,28 @@ def test_cli_reports_bad_input_in_one_line(tmp_path, capsys):
     assert "none.toml: no such experiment file" in capsys.readouterr().err
     assert main(["experiment", "report", str(tmp_path)]) == 2
     assert "has no plan.json" in capsys.readouterr().err
+
+
+def test_the_papers_own_numbers_stand_beside_ours_in_the_report(tmp_path):
+    from swarm_bench.experiments.report import write_report
+    from swarm_bench.experiments.runner import write_plan
+
+    plan = load_plan(ROOT / "experiments" / "paper.toml")
+    agents = plan.experiments[0]
+    assert agents.paper_score("catmouse-grid-v0", "mappo", "4 agents") == 372.93  # Table 1
+    assert agents.paper_score("lumberjacks-grid", "ppo-joint", "3 agents") == 106.57  # Table 3
+    assert agents.paper_score("catmouse-grid-v0", "ppo", "2 agents") is None  # the paper ran no such PPO
+    out = tmp_path / "out"
+    write_plan(out, plan)
+    md = write_report(out, figures=False).read_text()
+    section = md.split("### catmouse-grid-v0, rules `paper-code`")[1].split("###")[0]
+    assert "the paper's numbers" in section
+    assert "| 4 agents | 302.4 | 287.8 | 208.7 | — | 372.9 |" in section  # columns in the file's algo order
+    assert "the paper's numbers" not in md.split("### catmouse-grid-v0, rules `swarm`")[1].split("###")[0]
+    bad = TINY.replace('labels = ["2 mice", "3 mice"]',
+                       'labels = ["2 mice", "3 mice"]\npaper_scores = { catmouse-grid = { ippo = [1.0] } }')
+    with pytest.raises(ValueError, match=r"paper_scores.catmouse-grid.ippo: expected 2 numbers, one per variant"):
+        load_plan(write(tmp_path, bad))
+    bad = bad.replace("ippo = [1.0]", "mappo = [1.0, 2.0]")
+    with pytest.raises(ValueError, match=r"paper_scores.catmouse-grid: unknown key 'mappo'"):
+        load_plan(write(tmp_path, bad))

@@ -241,6 +241,20 @@ def write_report(out: str | Path, figures: bool = True) -> Path:
                         row = [_fmt(cell_stats.get((cells[(v, a)].run_id, metric))) for a in exp.algorithms]
                         md.append(f"| {v} | " + " | ".join(row) + " |")
                     md.append("")
+                if exp.paper_scores and rules == "paper-code":
+                    paper = {(v, a): exp.paper_score(task, a, v)
+                             for v in exp.variants for a in exp.algorithms}
+                    if any(x is not None for x in paper.values()):
+                        md += ["the paper's numbers (one run per cell, its metric, its code's rules):", "",
+                               "| variant | " + " | ".join(exp.algorithms) + " |",
+                               "|---|" + "---|" * len(exp.algorithms)]
+                        for v in exp.variants:
+                            row = ["—" if paper[(v, a)] is None else f"{paper[(v, a)]:.1f}"
+                                   for a in exp.algorithms]
+                            md.append(f"| {v} | " + " | ".join(row) + " |")
+                        md.append("")
+                        for row in table["rows"]:
+                            row["paper"] = paper[(row["variant"], row["algo"])]
                 series: dict[str, list] = {}
                 for v in exp.variants:
                     for a in exp.algorithms:

@@ -59,7 +59,7 @@ RULE_OVERRIDES: dict[str, dict[str, Any]] = {
 _TOP_KEYS = {"format", "title", "seeds", "env_steps", "eval_episodes", "eval_every", "tasks", "rules",
              "algorithms", "algo_overrides", "aliases", "experiment", "claim"}
 _EXP_KEYS = {"name", "title", "paper", "base", "variants", "labels", "tasks", "rules", "algorithms",
-             "seeds", "env_steps"}
+             "seeds", "env_steps", "paper_scores"}
 _CLAIM_KEYS = {"text", "x", "y", "experiments", "metric"}
 _SELECT_KEYS = {"algo", "variant", "rules", "task"}
 _NAME_RE = re.compile(r"^[a-z0-9][a-z0-9-]*$")
@@ -113,6 +113,17 @@ class Experiment:
     tasks: tuple[str, ...]
     rules: tuple[str, ...]
     algorithms: tuple[str, ...]
+    #: The paper's own numbers, shown beside ours: ``(task family, algorithm, values)``
+    #: with one value per variant (its single run's metric, under its code's rules).
+    paper_scores: tuple[tuple[str, str, tuple[float, ...]], ...] = ()
+
+    def paper_score(self, task: str, algo: str, variant: str) -> float | None:
+        """The paper's number for one cell (``task`` with or without its version), or ``None``."""
+        family = task.rsplit("-v", 1)[0]
+        for t, a, values in self.paper_scores:
+            if t in (task, family) and a == algo:
+                return values[self.variants.index(variant)]
+        return None
 
 
 @dataclasses.dataclass(frozen=True)
@@ -157,7 +168,8 @@ def plan_from_json(obj: dict[str, Any]) -> Plan:
         raise ValueError(f"not a {FORMAT} plan.json; was the directory written by "
                          "'swarm-bench experiment run'?")
     tup = lambda v: tuple(tuple(x) if isinstance(x, list) else x for x in v)  # noqa: E731
-    exps = tuple(Experiment(**{k: (tuple(v) if isinstance(v, list) else v) for k, v in e.items()})
+    exps = tuple(Experiment(**{k: (tuple((t, a, tuple(vals)) for t, a, vals in v) if k == "paper_scores" else
+                                   tuple(v) if isinstance(v, list) else v) for k, v in e.items()})
                  for e in obj["experiments"])
     claims = tuple(Claim(text=c["text"], x=tup(c["x"]), y=tup(c["y"]), experiments=tuple(c["experiments"]),
                          metric=c["metric"]) for c in obj["claims"])
@@ -188,6 +200,22 @@ def _names(where: str, value: Any, valid: tuple[str, ...] | list[str], what: str
     if len(set(value)) != len(value):
         _fail(where, f"a {what} is listed twice")
     return tuple(value)
+
+
+def _paper_scores(where: str, table: Any, tasks: tuple[str, ...], algos: tuple[str, ...],
+                  n_variants: int) -> tuple[tuple[str, str, tuple[float, ...]], ...]:
+    """``paper_scores.<task>.<algo> = [one number per variant]`` -> sorted triples."""
+    _check_keys(f"{where}: paper_scores", table, set(tasks))
+    out = []
+    for task, per_algo in table.items():
+        _check_keys(f"{where}: paper_scores.{task}", per_algo, set(algos))
+        for algo, values in per_algo.items():
+            if (not isinstance(values, list) or len(values) != n_variants
+                    or not all(isinstance(v, (int, float)) and not isinstance(v, bool) for v in values)):
+                _fail(f"{where}: paper_scores.{task}.{algo}",
+                      f"expected {n_variants} numbers, one per variant")
+            out.append((task, algo, tuple(float(v) for v in values)))
+    return tuple(sorted(out))
 
 
 def _seeds(where: str, value: Any) -> tuple[int, ...]:
@@ -299,7 +327,9 @@ def load_plan(path: str | Path, seeds: int | None = None, env_steps: int | None 
             _positive(where, e["env_steps"], "env_steps")
         experiments.append(Experiment(name=name, title=str(e.get("title", name)),
                                       paper=str(e.get("paper", "")), variants=tuple(labels), tasks=tasks,
-                                      rules=rules, algorithms=algos))
+                                      rules=rules, algorithms=algos,
+                                      paper_scores=_paper_scores(where, e.get("paper_scores", {}), tasks,
+                                                                 algos, len(labels))))
         for task in tasks:
             spec = resolve(task)
             task_aliases = aliases.get(task, aliases.get(spec.name, {}))
