@@ -44,6 +44,12 @@ ALGORITHMS: dict[str, tuple[str, str, bool]] = {
 #: paper's centralised PPO) instead of one head per agent; discrete tasks only.
 JOINT_ACTION_ALGORITHMS = frozenset({"ppo-joint"})
 
+#: Default env steps per seed of a run that names none (``swarm-bench train`` without
+#: ``--steps``): 30M on an accelerator (about 90 s for catmouse-continuous on an H200, most
+#: of it compilation), 1M on CPU. See :func:`.run.default_total_steps`.
+DEFAULT_STEPS_ACCEL = 30_000_000
+DEFAULT_STEPS_CPU = 1_000_000
+
 #: Largest joint action space ``A^n`` a joint-action actor accepts: its output layer has
 #: ``A^n`` units (9^5 = 59,049 fits, 9^6 does not).
 MAX_JOINT_ACTIONS = 1 << 16

@@ -27,15 +27,14 @@ from swarm_bench.baselines.run import (
     check_checkpoint,
     check_new_run_dir,
     checkpoint_meta,
-    make_act_fn,
     read_run_config,
+    run_evaluator,
     run_lock,
     seed_slice,
     state_template,
 )
 from swarm_bench.baselines.train import (
     Setup,
-    fingerprint,
     seed_keys,
     vmapped_chunk,
     vmapped_init,
@@ -58,26 +57,16 @@ def default_eval_every(total_steps: int) -> int:
 
 def evaluate_params(env, setup: Setup, params: Any, seeds: list[int], episodes: int,
                     eval_seed: int = 0) -> dict[int, dict[str, np.ndarray]]:
-    """Deterministic evaluation of every seed's params on the same evaluation keys."""
+    """Deterministic evaluation of every seed's params on the same evaluation keys.
+
+    ``params`` is seed-vmapped (leading axis over ``seeds``); returns ``{seed: metrics}``
+    with one value per episode (:func:`swarm_bench.evaluation.evaluate`).
+    """
     from swarm_bench import evaluation
 
-    runner = _evaluator(env, setup)
+    runner = run_evaluator(env, setup)
     keys = evaluation.eval_keys(eval_seed, episodes)
     return {s: runner(seed_slice(params, i), keys) for i, s in enumerate(seeds)}
-
-
-_EVALUATORS: dict[tuple, Any] = {}
-
-
-def _evaluator(env, setup: Setup):
-    """One compiled evaluator per distinct run configuration (see ``train.fingerprint``)."""
-    from swarm_bench import evaluation
-
-    key = fingerprint(setup)
-    if key not in _EVALUATORS:
-        _EVALUATORS.clear()
-        _EVALUATORS[key] = evaluation.make_evaluator(env, make_act_fn(setup))
-    return _EVALUATORS[key]
 
 
 def _read_jsonl(path: Path) -> list[dict[str, Any]]:

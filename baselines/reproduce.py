@@ -1,7 +1,7 @@
 """Reproduce the results table of ``docs/baselines.md``.
 
-Trains every algorithm on every task with ``swarm-bench train`` (seeds vmapped in one
-process), evaluates the scripted random and greedy policies with ``swarm-bench eval``
+Trains every algorithm on every task as ``swarm-bench train`` does (seeds vmapped in one
+process), evaluates the scripted random and greedy policies as ``swarm-bench eval`` does
 on the same evaluation keys, and writes a Markdown table of the final evaluation
 (team return = sum over agents; mean, IQM and 95% bootstrap interval over seeds)::
 
@@ -83,7 +83,9 @@ def run_all(out: Path, seeds: int, steps: dict[str, int], episodes: int,
     """Train/evaluate everything into ``out``; returns the Markdown table."""
     import jax
 
-    from swarm_bench.cli import main
+    from swarm_bench.baselines.driver import start_run
+    from swarm_bench.baselines.run import prepare_run
+    from swarm_bench.evaluation import evaluate_scripted
 
     device = jax.devices()[0].device_kind
     lines = []
@@ -95,11 +97,7 @@ def run_all(out: Path, seeds: int, steps: dict[str, int], episodes: int,
         for policy in POLICIES:
             d = out / f"{task}-{policy}"
             t0 = time.time()
-            rc = main(["eval", task, "--policy", policy, "--episodes", str(episodes),
-                       "--seeds", str(seeds), "--out", str(d)])
-            if rc != 0:
-                raise RuntimeError(f"eval {task} {policy} failed (exit {rc})")
-            summary = json.loads((d / "eval.json").read_text())["summary"]
+            summary = evaluate_scripted(task, policy, d, seeds=seeds, episodes=episodes)[0]["summary"]
             lines.append(_row(policy, summary, "-", time.time() - t0, device))
         for algo in algos:
             d = out / f"{task}-{algo}"
@@ -112,12 +110,12 @@ def run_all(out: Path, seeds: int, steps: dict[str, int], episodes: int,
                 wall = json.loads((d / "metrics.jsonl").read_text().splitlines()[-1])["time_s"]
                 lines.append(_row(algo, summary, f"{steps_algo:,}", wall, device))
                 continue
-            rc = main(["train", task, f"num_envs={NUM_ENVS}", "--algo", algo, "--seeds", str(seeds),
-                       "--steps", str(steps_algo),
-                       "--eval-episodes", str(episodes), "--eval-every", str(steps_algo),
-                       "--no-progress", "--out", str(d)])
-            if rc != 0:
-                raise RuntimeError(f"train {task} {algo} failed (exit {rc})")
+            # What 'swarm-bench train TASK num_envs=64 --algo A --seeds N --steps S --eval-every S
+            # --eval-episodes E --no-progress --out D' does.
+            run_dir, run_cfg, env, setup = prepare_run(
+                task, {"num_envs": NUM_ENVS}, algo, list(range(seeds)), total_steps=steps_algo,
+                eval_every=steps_algo, eval_episodes=episodes, out=d)
+            start_run(run_dir, run_cfg, env, setup, progress=False)
             summary = json.loads((d / "eval.json").read_text())["summary"]
             lines.append(_row(algo, summary, f"{steps_algo:,}", time.time() - t0, device))
     return "\n".join(lines) + "\n"

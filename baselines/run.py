@@ -20,6 +20,12 @@ Everything a later process needs (``--resume``, ``swarm-bench eval``) is rebuilt
 ``config.json`` by :func:`build_from_config`. A run directory belongs to one run: every
 checkpoint records the run's seeds, algorithm, algorithm-config digest and task config
 hash, and :func:`check_checkpoint` refuses one that does not match ``config.json``.
+
+This module is the one place that knows a run directory: creating it (:func:`prepare_run`,
+:func:`new_run`, :func:`check_new_run_dir`), locking it (:func:`run_lock`), loading it
+(:func:`read_run_config`, :func:`load_run`, :func:`load_policy`) and evaluating it
+(:func:`run_evaluator`, :func:`evaluate_run_dir`, :func:`write_run_eval`, :func:`write_run_video`).
+``swarm-bench train``, ``eval``, ``render``, ``experiment`` and the leaderboard all go through it.
 """
 
 from __future__ import annotations
@@ -30,7 +36,7 @@ import hashlib
 import json
 import os
 import platform
-from collections.abc import Iterator
+from collections.abc import Iterator, Sequence
 from pathlib import Path
 from typing import Any
 
@@ -281,3 +287,297 @@ def load_policy(run_dir: str | os.PathLike):
 def make_act_fn(setup: Setup):
     """The deterministic evaluation policy of a run (shared by train-time and ``swarm-bench eval``)."""
     return setup.policy.act
+
+
+# --- Creating a run (what ``swarm-bench train TASK`` does before training) -----------------
+
+def default_total_steps() -> int:
+    """Env steps per seed of a run that names none (``config.DEFAULT_STEPS_CPU`` on CPU, else
+    ``config.DEFAULT_STEPS_ACCEL``)."""
+    from swarm_bench.baselines.config import DEFAULT_STEPS_ACCEL, DEFAULT_STEPS_CPU
+
+    return DEFAULT_STEPS_CPU if jax.default_backend() == "cpu" else DEFAULT_STEPS_ACCEL
+
+
+def split_overrides(task: str, items: dict[str, Any], algo: str) -> tuple[dict[str, Any], dict[str, Any]]:
+    """Route ``key=value`` overrides to the task or the algorithm config: ``(task_ov, algo_ov)``.
+
+    A ``task.`` or ``algo.`` prefix says which; otherwise the key's owner decides. Raises
+    ``ValueError`` listing both sets of valid keys when a key belongs to neither, or asking
+    for a prefix when it belongs to both.
+    """
+    import dataclasses
+
+    from swarm_bench.core.config import valid_keys_message
+
+    spec = resolve(task)
+    task_cls = type(spec.env_class().default_config())
+    task_keys = {f.name for f in dataclasses.fields(task_cls)}
+    algo_keys = {f.name for f in dataclasses.fields(AlgoConfig)}
+    task_ov: dict[str, Any] = {}
+    algo_ov: dict[str, Any] = {}
+    for key, value in items.items():
+        if key.startswith("task."):
+            task_ov[key[5:]] = value
+        elif key.startswith("algo."):
+            algo_ov[key[5:]] = value
+        elif key in task_keys and key in algo_keys:
+            raise ValueError(f"override {key!r} names both a task and an algorithm parameter; "
+                             f"write task.{key}=... or algo.{key}=...")
+        elif key in task_keys:
+            task_ov[key] = value
+        elif key in algo_keys:
+            algo_ov[key] = value
+        else:
+            raise ValueError(
+                f"unknown override {key!r}: neither a parameter of task {spec.task_id} nor of algorithm "
+                f"{algo}.\nTask keys:\n{valid_keys_message(task_cls)}\n"
+                f"Algorithm keys:\n{valid_keys_message(AlgoConfig)}"
+            )
+    return task_ov, algo_ov
+
+
+def prepare_run(task: str, overrides: dict[str, Any], algo: str = "ippo", seeds: Sequence[int] = (0,),
+                total_steps: int | None = None, eval_every: int | None = None, eval_episodes: int = 100,
+                devices: int | None = None, split: str = "envs",
+                out: str | os.PathLike | None = None) -> tuple[Path, dict[str, Any], Any, Setup]:
+    """A new run as ``swarm-bench train TASK`` makes it: ``(run_dir, run_cfg, env, setup)``; trains nothing.
+
+    ``overrides`` mixes task and algorithm parameters (:func:`split_overrides`);
+    ``total_steps`` is env steps per seed (default :func:`default_total_steps`);
+    ``devices``/``split`` spread the run (:func:`.parallel.make_placement`); ``out``
+    defaults to ``runs/<task>-<algo>-<timestamp>``. Hand the result to
+    :func:`.driver.start_run` to train. ``ValueError`` naming the bad key or setting.
+    """
+    import time
+
+    from swarm_bench.baselines.config import algo_config
+    from swarm_bench.baselines.parallel import make_placement
+
+    total_steps = default_total_steps() if total_steps is None else int(total_steps)
+    spec = resolve(task)
+    task_ov, algo_ov = split_overrides(spec.task_id, overrides, algo)
+    seeds = [int(s) for s in seeds]
+    placement = make_placement(devices, split, num_envs=algo_config(algo, algo_ov).num_envs,
+                               num_seeds=len(seeds))
+    run_cfg, env, setup = new_run(spec.task_id, task_ov, algo, algo_ov, seeds, total_steps, eval_every,
+                                  eval_episodes, placement)
+    stamp = time.strftime("%Y%m%d-%H%M%S")
+    run_dir = Path(out) if out else Path("runs") / f"{spec.task_id}-{algo}-{stamp}"
+    # Where it ran, for the record (not part of the config hash: placement never changes
+    # the arithmetic beyond floating-point reassociation).
+    run_cfg["placement"] = {"devices": setup.placement.num_devices, "split": setup.placement.split,
+                            "processes": jax.process_count()}
+    return run_dir, run_cfg, env, setup
+
+
+# --- Evaluating a run ----------------------------------------------------------------------
+
+_EVALUATORS: dict[tuple, Any] = {}
+
+
+def run_evaluator(env, setup: Setup, batch_size: int | None = None):
+    """The compiled deterministic evaluator ``runner(params, keys) -> metrics`` of a run's policy.
+
+    Without ``batch_size`` one evaluator is kept per distinct run configuration
+    (``train.fingerprint``), so training's periodic evaluations and the leaderboard's
+    re-evaluations compile once; ``batch_size`` (episodes at once) builds a fresh one.
+    """
+    from swarm_bench import evaluation
+    from swarm_bench.baselines.train import fingerprint
+
+    if batch_size is not None:
+        return evaluation.make_evaluator(env, make_act_fn(setup), batch_size=batch_size)
+    key = fingerprint(setup)
+    if key not in _EVALUATORS:
+        _EVALUATORS.clear()
+        _EVALUATORS[key] = evaluation.make_evaluator(env, make_act_fn(setup))
+    return _EVALUATORS[key]
+
+
+def evaluate_run_dir(run_dir: str | os.PathLike, episodes: int = 1000, eval_seed: int = 0,
+                     gamma: float = 0.99, batch_size: int | None = None) -> dict[str, Any]:
+    """Evaluate the latest checkpoint of every seed of a run directory (what ``eval RUN_DIR`` does).
+
+    Every seed runs the same ``episodes`` episodes of evaluation key set ``eval_seed``.
+    Returns a dict with ``run_cfg`` (config.json), ``env``, ``params_by_seed``,
+    ``step`` (env steps per seed the checkpoint was trained for), ``algo``,
+    ``task_id``, ``config_hash`` and ``results`` (``{seed: evaluate() result}``, NumPy
+    arrays over episodes). Writes nothing. ``ValueError`` for a missing or broken run.
+    """
+    from swarm_bench import baselines, evaluation
+
+    run_dir = os.fspath(run_dir)
+    if not os.path.isdir(run_dir):
+        raise ValueError(
+            f"{run_dir!r} is not a directory. Give a run directory written by 'swarm-bench train', "
+            "or a task id with --policy {random,greedy}"
+        )
+    cfg_path = os.path.join(run_dir, "config.json")
+    if not os.path.isfile(cfg_path):
+        raise ValueError(f"{run_dir!r} has no config.json; is it a run directory written by "
+                         "'swarm-bench train'?")
+    # Read as plain JSON here: load_policy checks the file against the run format.
+    try:
+        with open(cfg_path) as fh:
+            run_cfg = json.load(fh)
+    except json.JSONDecodeError as exc:
+        raise ValueError(f"{cfg_path} is not valid JSON ({exc})") from None
+    env, act_fn, params_by_seed, step = baselines.load_policy(run_dir)
+    if not params_by_seed:
+        raise ValueError(f"{run_dir!r} holds no trained parameters (no seeds)")
+    runner = evaluation.make_evaluator(env, act_fn, gamma=gamma, batch_size=batch_size)
+    keys = evaluation.eval_keys(eval_seed, episodes)
+    results = {int(seed): runner(params, keys) for seed, params in sorted(params_by_seed.items())}
+    return {
+        "run_cfg": run_cfg,
+        "env": env,
+        "params_by_seed": params_by_seed,
+        "step": int(step),
+        "algo": _algo_name(run_cfg, run_dir),
+        "task_id": str(run_cfg.get("task_id") or run_cfg.get("task") or env.task_id),
+        "config_hash": getattr(env, "config_hash", ""),
+        "results": results,
+    }
+
+
+def write_run_eval(run_dir: str | os.PathLike, out: str | os.PathLike | None = None, episodes: int = 1000,
+                   eval_seed: int = 0, gamma: float = 0.99, batch_size: int | None = None,
+                   n_boot: int = 2000) -> tuple[dict[str, Any], str]:
+    """Evaluate a run directory (:func:`evaluate_run_dir`) and (re)write ``eval.json``.
+
+    The file goes into ``out`` (default: the run directory itself, under its lock).
+    Evaluation steps already in that file made the same way (task config hash,
+    episodes, key set, gamma) are kept; the re-evaluated step is replaced. Returns
+    ``(eval.json object, its path)``. ``ValueError`` for a bad setting, another run's
+    directory as ``out``, or a run's own ``eval.json`` made another way (its
+    evaluations would be dropped).
+    """
+    from swarm_bench import evaluation
+
+    evaluation.check_eval_settings(episodes, eval_seed, gamma, batch_size, n_boot)
+    run_dir = os.fspath(run_dir)
+    target = os.fspath(out) if out is not None else run_dir
+    _check_eval_target(run_dir, target, episodes, eval_seed, gamma)  # refuse early, not after minutes
+    ev = evaluate_run_dir(run_dir, episodes=episodes, eval_seed=eval_seed, gamma=gamma, batch_size=batch_size)
+    env, run_cfg, step, params_by_seed = ev["env"], ev["run_cfg"], ev["step"], ev["params_by_seed"]
+    algo, task_id, config_hash = ev["algo"], ev["task_id"], ev["config_hash"]
+    path = os.path.join(target, "eval.json")
+    earlier = _earlier_steps(path, task_id, algo, config_hash, episodes, eval_seed, gamma)
+    results = {}
+    for seed, res in ev["results"].items():
+        results[seed] = dict(earlier.get(seed, {}))
+        results[seed][step] = res
+    meta = {
+        "source": "run_dir",
+        "run_dir": os.path.abspath(run_dir),
+        "config_hash": config_hash,
+        "task_config": evaluation.task_config(env),
+        "belief": bool(run_cfg.get("belief", False)),
+        "episodes": episodes,
+        "eval_seed": eval_seed,
+        "eval_key_sets": {f"run_{int(s)}": eval_seed for s in params_by_seed},
+        "gamma": gamma,
+        "n_agents": env.num_agents,
+        "max_steps": env.cfg.max_steps,
+        "trained_steps": int(step),
+    }
+    own = os.path.realpath(target) == os.path.realpath(run_dir)
+    # A training process writing the run owns its eval.json meanwhile.
+    with run_lock(run_dir) if own else contextlib.nullcontext():
+        obj = evaluation.write_eval_json(path, evaluation.ENV_NAME, task_id, algo, results, meta,
+                                         n_boot=n_boot)
+    return obj, path
+
+
+def _check_eval_target(run_dir: str, out: str, episodes: int, eval_seed: int, gamma: float) -> None:
+    """``ValueError`` when evaluating ``run_dir`` into ``out`` would replace a training run's ``eval.json``.
+
+    Another run directory as ``out`` is refused; so is the run's own ``eval.json`` when
+    it holds evaluations made another way (episodes, key set, gamma): those would be
+    dropped, not merged (:func:`_earlier_steps`).
+    """
+    is_run = os.path.exists(os.path.join(out, "config.json"))
+    if is_run and os.path.realpath(out) != os.path.realpath(run_dir):
+        raise ValueError(f"--out {out} is another training run's directory; its eval.json belongs to that "
+                         "run: give another --out")
+    path = os.path.join(out, "eval.json")
+    try:
+        with open(path) as fh:
+            meta = json.load(fh)["metadata"]
+        made = (meta["episodes"], meta["eval_seed"], meta.get("gamma", 0.99))
+    except (OSError, ValueError, KeyError, TypeError):
+        return  # nothing readable to lose
+    if is_run and made != (episodes, eval_seed, gamma):
+        raise ValueError(f"{path} holds the run's evaluations made with {made[0]} episodes, eval seed "
+                         f"{made[1]}, gamma {made[2]}; this evaluation differs and would replace them: write "
+                         "it elsewhere with --out DIR (or evaluate with the same settings to add to them)")
+
+
+def _earlier_steps(path: str, task_id: str, algo: str, config_hash: str, episodes: int, eval_seed: int,
+                   gamma: float) -> dict[int, dict[int, dict[str, list[float]]]]:
+    """Evaluation steps already in ``path`` (written during training) to keep.
+
+    Only kept when they were made the same way (same task config hash, episodes,
+    evaluation key set and gamma); the step being re-evaluated is replaced. Returns
+    ``{seed: {step: metric lists}}``, empty when there is nothing compatible.
+    """
+    from swarm_bench.evaluation import ENV_NAME
+
+    try:
+        with open(path) as fh:
+            old = json.load(fh)
+        meta = old["metadata"]
+        runs = old[ENV_NAME][task_id][algo]
+    except (OSError, ValueError, KeyError, TypeError):
+        return {}
+    same = (meta.get("config_hash") == config_hash and meta.get("episodes") == episodes
+            and meta.get("eval_seed") == eval_seed and meta.get("gamma", 0.99) == gamma)
+    if not same or not isinstance(runs, dict):
+        return {}
+    out: dict[int, dict[int, dict[str, list[float]]]] = {}
+    for run_name, run in runs.items():
+        if not (run_name.startswith("run_") and run_name[4:].isdigit()):
+            continue
+        for step_name, metrics in run.items():
+            if step_name.startswith("step_") and step_name[5:].isdigit() and isinstance(metrics, dict):
+                lists = {k: v for k, v in metrics.items() if k != "step_count"}
+                out.setdefault(int(run_name[4:]), {})[int(step_name[5:])] = lists
+    return out
+
+
+def _algo_name(run_cfg: dict[str, Any], run_dir: str) -> str:
+    """Algorithm name from the run's config.json (``algo`` or ``algorithm``)."""
+    for key in ("algo", "algorithm"):
+        if isinstance(run_cfg.get(key), str) and run_cfg[key]:
+            return run_cfg[key]
+    return os.path.basename(os.path.normpath(run_dir))
+
+
+#: File :func:`write_run_video` writes into the run directory (``train --video``).
+VIDEO_NAME = "rollout.mp4"
+
+
+def write_run_video(run_dir: str | os.PathLike, log=print) -> Path:
+    """One episode of ``run_dir``'s final policy (first seed) as ``run_dir/rollout.mp4``; returns the path.
+
+    Only the writing process writes (several hosts: process 0). ``ValueError`` with the
+    fix when the render extra or an OpenGL backend is missing.
+    """
+    from swarm_bench.baselines import load_policy
+    from swarm_bench.baselines.parallel import is_writer
+    from swarm_bench.rendering.deps import MissingRenderDependency
+    from swarm_bench.rendering.episodes import render_episodes
+    from swarm_bench.rendering.gl import NoGLBackend
+
+    run_dir = Path(run_dir)
+    out = run_dir / VIDEO_NAME
+    if not is_writer():  # several hosts: process 0 writes run files
+        return out
+    policy = load_policy(run_dir)
+    try:
+        info = render_episodes(policy.env, policy.act_fn, policy.params, str(out))
+    except (MissingRenderDependency, NoGLBackend) as exc:
+        raise ValueError(f"training finished ({run_dir} is complete) but --video failed: {exc}") from None
+    log(f"video: {out} ({info['frames']} frames, seed {policy.seed})")
+    return out

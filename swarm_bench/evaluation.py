@@ -38,7 +38,9 @@ Metrics (one value per episode; "team" always means summed over all agents/cats)
 
 from __future__ import annotations
 
+import dataclasses
 import inspect
+import os
 import platform
 from collections.abc import Callable
 from typing import Any
@@ -56,6 +58,8 @@ EVAL_SEED_BASE = 0xE7A1_5EED
 ENV_NAME = "swarm-bench"
 #: Keys of ``eval.json`` that are not part of the marl-eval layout.
 EXTRA_KEYS = ("summary", "metadata")
+#: Largest evaluation key set index (keys derive from it as 31-bit data).
+MAX_EVAL_SEED = 2**31 - 1
 
 METRIC_DOCS = {
     "team_return": "undiscounted episode return summed over all agents (cats)",
@@ -334,6 +338,86 @@ def write_eval_json(path: str, env_name: str, task_id: str, algo: str,
 def marl_eval_view(obj: dict[str, Any]) -> dict[str, Any]:
     """The marl-eval part of an ``eval.json`` object (drops ``summary``/``metadata``)."""
     return {k: v for k, v in obj.items() if k not in EXTRA_KEYS}
+
+
+def check_eval_settings(episodes: int, eval_seed: int = 0, gamma: float = 0.99, batch_size: int | None = None,
+                        n_boot: int = stats.DEFAULT_N_BOOT, key_sets: int = 1) -> None:
+    """``ValueError`` naming the option (``--episodes``, ...) when an evaluation setting is out of range.
+
+    ``key_sets`` evaluation key sets ``eval_seed .. eval_seed + key_sets - 1`` are used
+    (a scripted policy's stand-ins for training seeds; 1 for a run directory).
+    """
+    if episodes < 1:
+        raise ValueError(f"--episodes must be >= 1, got {episodes}")
+    if n_boot < 1:
+        raise ValueError(f"--n-boot must be >= 1, got {n_boot}")
+    if batch_size is not None and batch_size < 1:
+        raise ValueError(f"--batch-size must be >= 1, got {batch_size}")
+    if not 0.0 <= gamma <= 1.0:
+        raise ValueError(f"--gamma must be in [0, 1], got {gamma}")
+    # Evaluation key sets are folded into a PRNG key as unsigned 32-bit data.
+    last = eval_seed + max(key_sets, 1) - 1
+    if eval_seed < 0 or last > MAX_EVAL_SEED:
+        raise ValueError(f"--eval-seed must be an integer in [0, {MAX_EVAL_SEED}] (with --policy, also "
+                         f"--eval-seed + --seeds - 1), got {eval_seed}; the boards use --eval-seed 0")
+
+
+def task_config(env: Any) -> dict[str, Any] | None:
+    """The env's resolved task parameters as a plain dict (None if it has no dataclass cfg)."""
+    cfg = getattr(env, "cfg", None)
+    return dataclasses.asdict(cfg) if dataclasses.is_dataclass(cfg) else None
+
+
+def evaluate_scripted(task: str, policy: str, out: str | os.PathLike, overrides: dict[str, Any] | None = None,
+                      seeds: int = 10, episodes: int = 1000, eval_seed: int = 0, gamma: float = 0.99,
+                      batch_size: int | None = None,
+                      n_boot: int = stats.DEFAULT_N_BOOT) -> tuple[dict[str, Any], str]:
+    """Evaluate a scripted policy on a task and write ``out/eval.json`` (``swarm-bench eval TASK --policy``).
+
+    ``seeds`` independent evaluation key sets ``eval_seed, eval_seed + 1, ...`` stand in
+    for training seeds (``run_<i>`` in the file), so the statistics are computed as for a
+    trained run; each runs ``episodes`` episodes. ``policy`` is a name of
+    :data:`swarm_bench.policies.POLICIES`, ``overrides`` task parameters (validated as
+    ``make`` does). Returns ``(eval.json object, its path)``. ``ValueError`` for a bad
+    setting, a directory as ``task``, or an ``out`` that is a training run directory
+    (its ``eval.json`` is the run's own).
+    """
+    import swarm_bench
+    from swarm_bench.policies import POLICIES, make_policy
+
+    check_eval_settings(episodes, eval_seed, gamma, batch_size, n_boot, key_sets=seeds)
+    if policy not in POLICIES:
+        raise ValueError(f"unknown policy {policy!r}; choose one of {', '.join(sorted(POLICIES))}")
+    if seeds < 1:
+        raise ValueError(f"--seeds must be >= 1, got {seeds}")
+    if os.path.isdir(task):
+        raise ValueError(f"{os.fspath(task)!r} is a directory; with --policy give a task id "
+                         "(see 'swarm-bench list')")
+    out = os.fspath(out)
+    if os.path.exists(os.path.join(out, "config.json")):
+        # Its eval.json holds the training run's own evaluations (what 'submit' reads).
+        raise ValueError(f"--out {out} is a training run directory; a scripted policy's eval.json "
+                         "would replace the run's: give another --out")
+    overrides = dict(overrides or {})
+    env = swarm_bench.make(task, **overrides)
+    runner = make_evaluator(env, make_policy(policy, env), gamma=gamma, batch_size=batch_size)
+    key_sets = [eval_seed + i for i in range(seeds)]
+    results = {i: {0: runner(None, eval_keys(ks, episodes))} for i, ks in enumerate(key_sets)}
+    meta = {
+        "source": "scripted",
+        "policy": policy,
+        "config_hash": env.config_hash,
+        "task_overrides": overrides,
+        "task_config": task_config(env),
+        "episodes": episodes,
+        "eval_seed": eval_seed,
+        "eval_key_sets": {f"run_{i}": ks for i, ks in enumerate(key_sets)},
+        "gamma": gamma,
+        "n_agents": env.num_agents,
+        "max_steps": env.cfg.max_steps,
+    }
+    path = os.path.join(out, "eval.json")
+    return write_eval_json(path, ENV_NAME, env.task_id, policy, results, meta, n_boot=n_boot), path
 
 
 def _versions() -> dict[str, str]:

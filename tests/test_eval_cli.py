@@ -1,4 +1,5 @@
-"""Tests of ``swarm-bench eval`` (swarm_bench.eval_cli).
+"""Tests of ``swarm-bench eval`` (swarm_bench.cli.eval over swarm_bench.baselines.run.write_run_eval
+and swarm_bench.evaluation.evaluate_scripted).
 
 The run-directory form is tested with a fake ``swarm_bench.baselines.load_policy``
 (monkeypatched), so these tests do not depend on training.
@@ -14,7 +15,9 @@ import pytest
 import swarm_bench
 import swarm_bench.baselines
 import swarm_bench.policies
-from swarm_bench import eval_cli, evaluation
+from swarm_bench import evaluation
+from swarm_bench.baselines import run as run_mod
+from swarm_bench.cli import eval as eval_cli
 
 
 def _args(*argv):
@@ -94,12 +97,12 @@ def test_run_dir_eval(tmp_path, monkeypatch, capsys):
     assert "team_return" in capsys.readouterr().out
     # Earlier steps made differently (other episode count / key set) are dropped.
     path = str(run_dir / "eval.json")
-    same = _args(str(run_dir), "--episodes", "6")
-    assert sorted(eval_cli._earlier_steps(path, "catmouse-grid-v0", "fake-algo", env.config_hash, same)[3]) \
+    same = (6, 0, 0.99)  # episodes, eval seed, gamma
+    assert sorted(run_mod._earlier_steps(path, "catmouse-grid-v0", "fake-algo", env.config_hash, *same)[3]) \
         == [500, 1234]
-    for other in (_args(str(run_dir), "--episodes", "7"), _args(str(run_dir), "--eval-seed", "1")):
-        assert eval_cli._earlier_steps(path, "catmouse-grid-v0", "fake-algo", env.config_hash, other) == {}
-    assert eval_cli._earlier_steps(path, "catmouse-grid-v0", "fake-algo", "otherhash", same) == {}
+    for other in ((7, 0, 0.99), (6, 1, 0.99)):
+        assert run_mod._earlier_steps(path, "catmouse-grid-v0", "fake-algo", env.config_hash, *other) == {}
+    assert run_mod._earlier_steps(path, "catmouse-grid-v0", "fake-algo", "otherhash", *same) == {}
 
 
 @pytest.mark.parametrize("argv, match", [

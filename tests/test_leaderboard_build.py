@@ -1,6 +1,5 @@
 """Leaderboard scoring and site build: determinism, escaping, ranks, tiers, independence."""
 
-import argparse
 import csv
 import hashlib
 import io
@@ -15,14 +14,16 @@ import leaderboard_fixtures as F
 import numpy as np
 import pytest
 
+from swarm_bench.cli import build_parser
+from swarm_bench.cli import leaderboard as leaderboard_cli
 from swarm_bench.leaderboard import build, render, scoring, trust
 
 
 def _run_build(subs: Path, out: Path, board_path: Path) -> int:
-    p = argparse.ArgumentParser()
-    build.add_arguments(p)
-    args = p.parse_args(["--submissions", str(subs), "--out", str(out), "--board", str(board_path)])
-    return build.run(args)
+    # The command's own run (not main), so a ValueError reaches the test instead of stderr.
+    args = build_parser("leaderboard").parse_args(["leaderboard", "build", "--submissions", str(subs),
+                                                   "--out", str(out), "--board", str(board_path)])
+    return leaderboard_cli.run(args)
 
 
 @pytest.fixture(scope="module")
@@ -58,12 +59,10 @@ def test_rebuild_is_byte_identical(site, tmp_path):
 
 def test_build_does_not_import_jax(site, tmp_path):
     code = (
-        "import sys, argparse\n"
-        "from swarm_bench.leaderboard import build\n"
-        "p = argparse.ArgumentParser(); build.add_arguments(p)\n"
-        f"a = p.parse_args(['--submissions', {str(site['subs'])!r}, '--out', {str(tmp_path)!r}, "
-        f"'--board', {str(site['board_path'])!r}])\n"
-        "assert build.run(a) == 0\n"
+        "import sys\n"
+        "from swarm_bench.cli import main\n"
+        f"assert main(['leaderboard', 'build', '--submissions', {str(site['subs'])!r}, "
+        f"'--out', {str(tmp_path)!r}, '--board', {str(site['board_path'])!r}]) == 0\n"
         "assert 'jax' not in sys.modules, 'leaderboard build imported jax'\n"
     )
     r = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120)

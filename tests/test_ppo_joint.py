@@ -12,7 +12,7 @@ import swarm_bench
 from swarm_bench.baselines import train as T
 from swarm_bench.baselines.config import MAX_JOINT_ACTIONS, algo_config
 from swarm_bench.baselines.policy import make_actor_critic
-from swarm_bench.train_cli import ALGOS
+from swarm_bench.cli.train import ALGOS
 
 
 def inputs(env):

@@ -18,7 +18,7 @@ import pytest
 from swarm_bench import cli, evaluation
 from swarm_bench.baselines import load_policy
 from swarm_bench.baselines.checkpoint import list_checkpoints
-from swarm_bench.train_cli import split_overrides
+from swarm_bench.baselines.run import split_overrides
 
 TINY = ["num_envs=8", "num_steps=8", "num_minibatches=2", "update_epochs=1", "hidden_size=16",
         "chunk_updates=1"]

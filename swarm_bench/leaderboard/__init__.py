@@ -5,7 +5,11 @@
 - :mod:`.validate`: :func:`validate_submission` lists every problem of a submission folder;
 - :mod:`.params_io`: policy parameters as safetensors (``save_params`` / ``load_params``);
 - :mod:`.submit`: write a submission from finished ``swarm-bench train`` run directories;
-- :mod:`.cli`: ``swarm-bench leaderboard {validate,submit,verify,build}``.
+- :mod:`.verify`: re-evaluate a submission's parameters (public and held-out keys);
+- :mod:`.build`: score the submissions of a board and write the site.
+
+The command line over them is :mod:`swarm_bench.cli.leaderboard`
+(``swarm-bench leaderboard {validate,submit,verify,build}``).
 
 Submodules are imported on use, so importing this package is cheap (no JAX).
 """

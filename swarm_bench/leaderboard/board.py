@@ -28,6 +28,8 @@ import tomllib
 from pathlib import Path
 from typing import Any
 
+#: The board ``submit`` and ``build`` use when none is named.
+DEFAULT_BOARD = "swarm-300k"
 #: Board names, method slugs and reference names: lowercase words joined by single hyphens.
 SLUG_RE = re.compile(r"^[a-z0-9]+(-[a-z0-9]+)*$")
 #: Versioned task ids, e.g. ``catmouse-grid-v0``.

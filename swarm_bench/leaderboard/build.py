@@ -1,4 +1,4 @@
-"""``swarm-bench leaderboard build``: score every submission of a board and write the site.
+"""Score every submission of a board and write the site (``swarm-bench leaderboard build``).
 
 Reads ``<submissions>/<yyyymmdd>_<slug>/submission.json`` (+ ``verification.json``) for
 the board, scores them (:mod:`.scoring`) and writes into ``--out``:
@@ -16,7 +16,6 @@ JSON; no submitted code is imported or run, and JAX is never imported.
 
 from __future__ import annotations
 
-import argparse
 import dataclasses
 import json
 import os
@@ -26,24 +25,13 @@ from typing import Any
 from swarm_bench.core.io import atomic_write_bytes
 from swarm_bench.leaderboard import board as board_mod
 from swarm_bench.leaderboard import plots, render, scoring, trust
-from swarm_bench.leaderboard.board import SUBMISSION_DIR_RE, Board
+from swarm_bench.leaderboard.board import DEFAULT_BOARD, SUBMISSION_DIR_RE, Board
 from swarm_bench.leaderboard.jsonlimits import depth_problem
 from swarm_bench.leaderboard.validate import MAX_SUBMISSION_BYTES, MAX_VERIFICATION_BYTES, read_limited
 
-DEFAULT_BOARD = "swarm-300k"
 #: Files a build writes (names inside ``--out``).
 OUTPUT_FILES = ("index.html", "leaderboard.md", "leaderboard.json", "leaderboard.csv",
                 "aggregate_iqm.png", "performance_profiles.png")
-
-
-def add_arguments(p: argparse.ArgumentParser) -> None:
-    """Options of ``swarm-bench leaderboard build``."""
-    p.add_argument("--submissions", default=None, metavar="DIR",
-                   help="folder of submission folders (default: the repository's leaderboard/submissions)")
-    p.add_argument("--out", default=None, metavar="DIR",
-                   help="output folder (default: the repository's site/)")
-    p.add_argument("--board", default=DEFAULT_BOARD, metavar="NAME",
-                   help=f"board name or path of a board .toml (default: {DEFAULT_BOARD})")
 
 
 def _reject_duplicates(pairs: list[tuple[str, Any]]) -> dict[str, Any]:
@@ -189,14 +177,18 @@ def build(submissions_dir: str | os.PathLike, out_dir: str | os.PathLike,
     return len(subs), notes
 
 
-def run(args: argparse.Namespace) -> int:
-    """Entry point of ``swarm-bench leaderboard build``; returns the exit status."""
+def build_site(submissions_dir: str | os.PathLike | None = None, out_dir: str | os.PathLike | None = None,
+               board: str = DEFAULT_BOARD) -> tuple[Board, Path, int, list[str]]:
+    """What ``swarm-bench leaderboard build`` does: build ``board``'s site, with the repository's defaults.
+
+    ``submissions_dir`` defaults to the repository's ``leaderboard/submissions`` and
+    ``out_dir`` to its ``site/`` (the working directory stands in outside a checkout);
+    ``board`` is a board name (a ``boards/<name>.toml`` beside the submissions folder
+    first) or a ``.toml`` path. Returns ``(board, out_dir, number of entries, notes)``.
+    """
     root = _default_root()
-    subs_dir = Path(args.submissions) if args.submissions else root / "leaderboard" / "submissions"
-    out_dir = Path(args.out) if args.out else root / "site"
-    board = _resolve_board(getattr(args, "board", None) or DEFAULT_BOARD, subs_dir)
-    n, notes = build(subs_dir, out_dir, board)
-    for note in notes:
-        print(note)
-    print(f"leaderboard {board.name}: {n} entr{'y' if n == 1 else 'ies'} -> {out_dir}")
-    return 0
+    subs_dir = Path(submissions_dir) if submissions_dir else root / "leaderboard" / "submissions"
+    out = Path(out_dir) if out_dir else root / "site"
+    resolved = _resolve_board(board or DEFAULT_BOARD, subs_dir)
+    n, notes = build(subs_dir, out, resolved)
+    return resolved, out, n, notes

@@ -1,4 +1,4 @@
-"""``swarm-bench leaderboard submit``: write a submission from finished training runs.
+"""Write a leaderboard submission from finished training runs (``swarm-bench leaderboard submit``).
 
 ::
 
@@ -10,7 +10,7 @@ One ``swarm-bench train`` run directory per board task. For each run the evaluat
 returns of the final checkpoint come from its ``eval.json`` when that was made with the
 board's protocol (episodes, evaluation key set, task config hash, final step), else the
 final checkpoint is re-evaluated exactly as ``swarm-bench eval RUN_DIR`` does
-(:func:`swarm_bench.eval_cli.evaluate_run_dir`; the run directory is not modified).
+(:func:`swarm_bench.baselines.run.evaluate_run_dir`; the run directory is not modified).
 Runs whose seeds are not exactly ``0..N-1`` are refused: results are never renumbered
 or selected. The folder ``DIR/<date>_<slug>/`` (``DIR`` defaults to the repository's
 ``leaderboard/submissions``) is built in a temporary sibling, validated with
@@ -20,7 +20,6 @@ place, so a failure never leaves a half-written submission.
 
 from __future__ import annotations
 
-import argparse
 import datetime
 import json
 import os
@@ -29,50 +28,10 @@ import tempfile
 from pathlib import Path
 from typing import Any
 
-from swarm_bench.leaderboard.board import SLUG_RE, Board, load_board, submissions_dir
+from swarm_bench.leaderboard.board import SLUG_RE, Board, submissions_dir
 
-DEFAULT_BOARD = "swarm-300k"
 #: Package versions copied from the runs' config.json into ``software``.
 _RUN_VERSION_KEYS = ("jax", "flax", "optax", "numpy", "python", "mujoco")
-
-
-def add_arguments(p: argparse.ArgumentParser) -> None:
-    """Options of ``swarm-bench leaderboard submit``."""
-    p.add_argument("run_dirs", nargs="+", metavar="RUN_DIR",
-                   help="finished 'swarm-bench train' run directories, one per board task")
-    p.add_argument("--board", default=DEFAULT_BOARD,
-                   help=f"board name or .toml path (default {DEFAULT_BOARD})")
-    p.add_argument("--name", required=True, help="method display name, e.g. 'IPPO'")
-    p.add_argument("--slug", required=True, help="method id: lowercase words joined by hyphens, <= 40 chars")
-    p.add_argument("--code-url", required=True, help="https:// URL of the code")
-    p.add_argument("--commit", required=True, help="commit of the code (7-40 lowercase hex digits)")
-    p.add_argument("--licence", required=True, help="licence (SPDX id, e.g. Apache-2.0)")
-    p.add_argument("--description", default="", help="free text (<= 2000 characters)")
-    p.add_argument("--date", default=None, help="submission date YYYYMMDD (default: today)")
-    p.add_argument("--out", default=None, metavar="DIR",
-                   help="folder in which <date>_<slug>/ is written (default: the repository's "
-                        "leaderboard/submissions)")
-    p.add_argument("--with-params", dest="with_params", action="store_true", default=True,
-                   help="include the parameters of every seed (default; enables 'verify')")
-    p.add_argument("--no-params", dest="with_params", action="store_false",
-                   help="do not include parameters")
-    p.add_argument("--force", action="store_true", help="replace an existing submission folder")
-    p.add_argument("--batch-size", type=int, default=None,
-                   help="re-evaluation: at most this many episodes in parallel (default: all)")
-
-
-def run(args: argparse.Namespace) -> int:
-    """Write the submission; returns 0 (``ValueError`` with the reason otherwise)."""
-    if args.batch_size is not None and args.batch_size < 1:
-        raise ValueError(f"--batch-size must be >= 1, got {args.batch_size}")
-    board = load_board(args.board)
-    path = write_submission(args.run_dirs, board, name=args.name, slug=args.slug, code_url=args.code_url,
-                            commit=args.commit, licence=args.licence, description=args.description,
-                            date=args.date, out=args.out, with_params=args.with_params, force=args.force,
-                            batch_size=args.batch_size)
-    print(f"wrote {path} (valid for board {board.name}); check it with "
-          f"'swarm-bench leaderboard validate {path}'")
-    return 0
 
 
 def _eval_json_returns(run_dir: Path, task: str, algo: str, seeds: list[int], step: int, board: Board,
@@ -125,8 +84,7 @@ def _wall_clock(run_dir: Path, update: int) -> float:
 def _task_result(run_dir: Path, board: Board, with_params: bool, staged: Path,
                  batch_size: int | None, log) -> tuple[str, dict[str, Any], dict[str, Any]]:
     """``(task_id, results entry, run config)`` of one run directory; writes its params files."""
-    from swarm_bench.baselines.run import load_policy, read_run_config
-    from swarm_bench.eval_cli import evaluate_run_dir
+    from swarm_bench.baselines.run import evaluate_run_dir, load_policy, read_run_config
     from swarm_bench.leaderboard.params_io import save_params
 
     run_cfg = read_run_config(run_dir)

@@ -1,4 +1,4 @@
-"""``swarm-bench leaderboard verify SUBMISSION``: re-evaluate submitted parameters; run no submitted code.
+"""Re-evaluate a submission's parameters; run no submitted code (``swarm-bench leaderboard verify``).
 
 What it does, per task of a valid submission that ships parameters and names a
 registered ``architecture``:
@@ -41,7 +41,6 @@ architecture. Exit code 0 for verified / public-only, 1 otherwise.
 
 from __future__ import annotations
 
-import argparse
 import hashlib
 import os
 from pathlib import Path
@@ -54,18 +53,6 @@ SECRET_ENV = "SWARM_BENCH_HOLDOUT_SECRET"
 #: Root of held-out evaluation keys; distinct from evaluation.EVAL_SEED_BASE and training seeds.
 HOLDOUT_SEED_BASE = 0x40_1D_0B_7A
 FORMAT = "swarm-bench-verification-v1"
-
-
-def add_arguments(p: argparse.ArgumentParser) -> None:
-    """Options of ``swarm-bench leaderboard verify``."""
-    p.add_argument("path", metavar="SUBMISSION", help="a submission folder <yyyymmdd>_<slug>")
-    p.add_argument("--board", default=None, help="board name or path (default: the submission's board)")
-    p.add_argument("--public-only", action="store_true",
-                   help=f"skip the held-out evaluation (no {SECRET_ENV}); status becomes public-only")
-    p.add_argument("--retrain", action="store_true",
-                   help="also re-train package baselines from scratch and compare (slow)")
-    p.add_argument("--batch-size", type=int, default=None,
-                   help="at most this many evaluation episodes in parallel (default: all of one seed)")
 
 
 def heldout_keys(secret: str, board_name: str, board_version: int, episodes: int):
@@ -129,15 +116,11 @@ def verify_task(root: Path, task_id: str, task: dict[str, Any], board, secret: s
                 retrain: bool = False, batch_size: int | None = None) -> dict[str, Any]:
     """Verification record of one task (see the module docstring); never raises on a mismatch."""
     from swarm_bench import evaluation, stats
+    from swarm_bench.baselines.run import run_evaluator
 
     env, setup = _setup_for(task_id, task)
     params = _load_seed_params(root, task, setup)
-    if batch_size is None:
-        from swarm_bench.baselines.driver import _evaluator  # compiled once per configuration
-
-        runner = _evaluator(env, setup)
-    else:
-        runner = evaluation.make_evaluator(env, setup.policy.act, batch_size=batch_size)
+    runner = run_evaluator(env, setup, batch_size)  # without batch_size: compiled once per configuration
     proto = board.protocol
     claimed = {int(s): np.asarray(e["returns"], dtype=np.float64) for s, e in task["seeds"].items()}
     lo, hi = stats.bootstrap_ci([claimed[s] for s in sorted(claimed)], "mean", seed=0)
@@ -239,36 +222,6 @@ def verify_submission(path: str | os.PathLike, board=None, secret: str | None = 
             rec["status"] = "verified" if secret is not None else "public-only"
     atomic_write_json(root / "verification.json", rec, indent=1)
     return rec
-
-
-def run(args: argparse.Namespace) -> int:
-    """Verify, print a summary, write verification.json; 0 when verified / public-only."""
-    from swarm_bench.leaderboard.board import load_board
-
-    secret = None
-    if not args.public_only:
-        secret = os.environ.get(SECRET_ENV)
-        if not secret:
-            raise ValueError(f"held-out verification needs the maintainers' secret in {SECRET_ENV}; "
-                             "set it, or pass --public-only for a public-keys-only check")
-    board = load_board(args.board) if args.board else None
-    rec = verify_submission(args.path, board, secret=secret, retrain=args.retrain, batch_size=args.batch_size)
-    for task_id, t in rec["tasks"].items():
-        line = f"{task_id}: public {'ok' if t['public']['ok'] else 'MISMATCH'}"
-        if "heldout" in t:
-            line += f", held-out mean {t['heldout']['mean']:.3f} (claimed interval " \
-                    f"[{t['claimed_interval'][0]:.3f}, {t['claimed_interval'][1]:.3f}])"
-        if "retrain" in t:
-            line += f", re-trained mean {t['retrain']['mean']:.3f}"
-        print(line)
-    for f in rec["flags"]:
-        print(f"FLAG {f}")
-    print(f"status: {rec['status']} -> {Path(args.path) / 'verification.json'}")
-    if rec["status"] == "verified":
-        print("the record grants nothing by itself; to publish the entry as verified, add this table to "
-              f"the board file ({rec['board']}.toml) and commit both:\n{verified_pin_toml(args.path)}",
-              end="")
-    return 0 if rec["status"] in ("verified", "public-only") else 1
 
 
 def verified_pin_toml(path: str | os.PathLike) -> str:

@@ -17,21 +17,13 @@ directory (default ``runs/<task>-<algo>-<timestamp>``) is described in
 from __future__ import annotations
 
 import argparse
-import dataclasses
-import time
 from pathlib import Path
-from typing import Any
 
 from swarm_bench.baselines.config import ALGORITHMS as _BASELINE_ALGORITHMS
+from swarm_bench.baselines.config import DEFAULT_STEPS_ACCEL, DEFAULT_STEPS_CPU
 
-#: Default env steps per seed: 30M on an accelerator (about 90 s for catmouse-continuous on
-#: an H200, most of it compilation), 1M on CPU.
-DEFAULT_STEPS_ACCEL = 30_000_000
-DEFAULT_STEPS_CPU = 1_000_000
 #: Algorithm names, from the baselines' table (``ppo-joint``: the paper's joint-action PPO).
 ALGOS = tuple(_BASELINE_ALGORITHMS)
-#: File ``--video`` writes into the run directory.
-VIDEO_NAME = "rollout.mp4"
 
 
 def add_arguments(p: argparse.ArgumentParser) -> None:
@@ -58,7 +50,7 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
                    help="also log metrics (and the --video) to CSV (scalars.csv), TensorBoard "
                         "(<run>/tensorboard) or Weights & Biases; repeat or comma-separate for several")
     p.add_argument("--video", action="store_true",
-                   help=f"after training, write one episode of the final policy to RUN_DIR/{VIDEO_NAME} "
+                   help="after training, write one episode of the final policy to RUN_DIR/rollout.mp4 "
                         "(needs pip install 'swarm-bench[render]')")
     g = p.add_argument_group("devices and hosts (data parallel; see docs/usage.md)")
     g.add_argument("--devices", type=int, default=None,
@@ -71,43 +63,6 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
                    help="multi-host: number of processes, one per host (or SWARM_BENCH_NUM_PROCESSES)")
     g.add_argument("--process-id", type=int, default=None,
                    help="multi-host: this process's index (or SWARM_BENCH_PROCESS_ID)")
-
-
-def split_overrides(task: str, items: dict[str, Any], algo: str) -> tuple[dict[str, Any], dict[str, Any]]:
-    """Route ``key=value`` overrides to the task or the algorithm config.
-
-    Raises ``ValueError`` listing both sets of valid keys when a key belongs to neither,
-    or asking for a ``task.``/``algo.`` prefix when it belongs to both.
-    """
-    from swarm_bench.baselines.config import AlgoConfig
-    from swarm_bench.core.config import valid_keys_message
-    from swarm_bench.registry import resolve
-
-    spec = resolve(task)
-    task_cls = type(spec.env_class().default_config())
-    task_keys = {f.name for f in dataclasses.fields(task_cls)}
-    algo_keys = {f.name for f in dataclasses.fields(AlgoConfig)}
-    task_ov: dict[str, Any] = {}
-    algo_ov: dict[str, Any] = {}
-    for key, value in items.items():
-        if key.startswith("task."):
-            task_ov[key[5:]] = value
-        elif key.startswith("algo."):
-            algo_ov[key[5:]] = value
-        elif key in task_keys and key in algo_keys:
-            raise ValueError(f"override {key!r} names both a task and an algorithm parameter; "
-                             f"write task.{key}=... or algo.{key}=...")
-        elif key in task_keys:
-            task_ov[key] = value
-        elif key in algo_keys:
-            algo_ov[key] = value
-        else:
-            raise ValueError(
-                f"unknown override {key!r}: neither a parameter of task {spec.task_id} nor of algorithm "
-                f"{algo}.\nTask keys:\n{valid_keys_message(task_cls)}\n"
-                f"Algorithm keys:\n{valid_keys_message(AlgoConfig)}"
-            )
-    return task_ov, algo_ov
 
 
 def _check_args(args: argparse.Namespace) -> None:
@@ -130,32 +85,6 @@ def _check_args(args: argparse.Namespace) -> None:
         raise ValueError(f"--eval-every must be >= 1, got {args.eval_every}")
     if args.eval_episodes < 0:
         raise ValueError(f"--eval-episodes must be >= 0, got {args.eval_episodes}")
-
-
-def prepare(args: argparse.Namespace):
-    """Validate a new run's arguments; returns ``(run_dir, run_cfg, env, setup)``."""
-    import jax
-
-    from swarm_bench.baselines.config import algo_config
-    from swarm_bench.baselines.run import new_run
-    from swarm_bench.core.config import parse_cli_overrides
-    from swarm_bench.registry import resolve
-
-    if args.steps is None:
-        args.steps = DEFAULT_STEPS_CPU if jax.default_backend() == "cpu" else DEFAULT_STEPS_ACCEL
-    spec = resolve(args.task)
-    task_ov, algo_ov = split_overrides(spec.task_id, parse_cli_overrides(args.overrides), args.algo)
-    seeds = list(range(args.seed, args.seed + args.seeds))
-    placement = _placement(args, algo_config(args.algo, algo_ov).num_envs, len(seeds))
-    run_cfg, env, setup = new_run(spec.task_id, task_ov, args.algo, algo_ov, seeds, args.steps,
-                                  args.eval_every, args.eval_episodes, placement)
-    stamp = time.strftime("%Y%m%d-%H%M%S")
-    run_dir = Path(args.out) if args.out else Path("runs") / f"{spec.task_id}-{args.algo}-{stamp}"
-    # Where it ran, for the record (not part of the config hash: placement never changes
-    # the arithmetic beyond floating-point reassociation).
-    run_cfg["placement"] = {"devices": setup.placement.num_devices, "split": setup.placement.split,
-                            "processes": jax.process_count()}
-    return run_dir, run_cfg, env, setup
 
 
 def _placement(args: argparse.Namespace, num_envs: int | None, num_seeds: int | None):
@@ -183,7 +112,7 @@ def run(args: argparse.Namespace) -> int:
         return opened[-1]
 
     if args.resume is not None:
-        run_dir = args.run_dir = Path(args.resume)  # args.run_dir: read by swarm_bench.cli on errors
+        run_dir = args.run_dir = Path(args.resume)  # args.run_dir: read by swarm_bench.cli.dispatch on errors
         args.interrupt_hint = (f"its last checkpoint is kept: continue with "
                                f"'swarm-bench train --resume {run_dir}'")
         if not run_dir.is_dir():
@@ -196,9 +125,16 @@ def run(args: argparse.Namespace) -> int:
                    placement=_placement(args, run_cfg["algo_config"].get("num_envs"), seeds),
                    loggers=(lambda step: loggers_for(run_dir, run_cfg, step)) if logger_names else None)
     else:
-        run_dir, run_cfg, env, setup = prepare(args)
-        args.run_dir = run_dir  # read by swarm_bench.cli on errors (out of memory: what fits)
-        # Read by swarm_bench.cli on Ctrl-C: checkpoints are atomic, so resuming is safe.
+        from swarm_bench.baselines.run import prepare_run
+        from swarm_bench.core.config import parse_cli_overrides
+
+        seeds = list(range(args.seed, args.seed + args.seeds))
+        run_dir, run_cfg, env, setup = prepare_run(
+            args.task, parse_cli_overrides(args.overrides), args.algo, seeds, total_steps=args.steps,
+            eval_every=args.eval_every, eval_episodes=args.eval_episodes, devices=args.devices,
+            split=args.split, out=args.out)
+        args.run_dir = run_dir  # read by swarm_bench.cli.dispatch on errors (out of memory: what fits)
+        # Read by swarm_bench.cli.dispatch on Ctrl-C: checkpoints are atomic, so resuming is safe.
         args.interrupt_hint = (f"its last checkpoint (if one was written) is kept: continue with "
                                f"'swarm-bench train --resume {run_dir}'")
         print(f"training {run_cfg['algo']} on {run_cfg['task_id']} (hash {run_cfg['task_config_hash']}), "
@@ -209,6 +145,8 @@ def run(args: argparse.Namespace) -> int:
     print(f"done: {run_dir}")
     try:
         if args.video:
+            from swarm_bench.baselines.run import write_run_video
+
             video = write_run_video(run_dir)
             for lg in opened:
                 lg.video(int(run_cfg["num_updates"]) * int(run_cfg["steps_per_update"]), video)
@@ -227,23 +165,3 @@ def _logger_names(values: list[str] | None) -> list[str]:
     if bad:
         raise ValueError(f"unknown --logger {', '.join(map(repr, bad))}; choose from {', '.join(LOGGERS)}")
     return names
-
-
-def write_run_video(run_dir: Path) -> Path:
-    """One episode of ``run_dir``'s final policy (first seed) as ``run_dir/rollout.mp4``."""
-    from swarm_bench.baselines import load_policy
-    from swarm_bench.baselines.parallel import is_writer
-    from swarm_bench.render_cli import render_episodes
-    from swarm_bench.rendering.deps import MissingRenderDependency
-    from swarm_bench.rendering.gl import NoGLBackend
-
-    out = run_dir / VIDEO_NAME
-    if not is_writer():  # several hosts: process 0 writes run files
-        return out
-    policy = load_policy(run_dir)
-    try:
-        info = render_episodes(policy.env, policy.act_fn, policy.params, str(out))
-    except (MissingRenderDependency, NoGLBackend) as exc:
-        raise ValueError(f"training finished ({run_dir} is complete) but --video failed: {exc}") from None
-    print(f"video: {out} ({info['frames']} frames, seed {policy.seed})")
-    return out

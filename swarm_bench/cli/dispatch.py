@@ -1,8 +1,9 @@
-"""The ``swarm-bench`` command line: ``list``, ``bench``, ``train``, ``eval``, ``render``.
+"""The ``swarm-bench`` dispatcher: build the parser, run the named command, report errors.
 
-Sub-commands live in their own modules, each exposing ``add_arguments(parser)`` and
-``run(args) -> int``; they are imported only when used so ``swarm-bench list`` starts
-fast.
+A command's module (:data:`_COMMANDS`) is imported only when that command runs, so
+``swarm-bench list`` starts fast. The errors a user can cause (a ``ValueError`` raised
+below, a refused file operation, running out of device memory) become one line on stderr
+and exit status 2.
 """
 
 from __future__ import annotations
@@ -12,14 +13,16 @@ import errno
 import importlib
 import sys
 
+from swarm_bench.core.device_memory import is_out_of_memory
+
 _COMMANDS = {
-    "list": ("swarm_bench.cli_list", "list registered tasks"),
-    "bench": ("swarm_bench.bench", "measure env-steps/s of a task per batch size"),
-    "train": ("swarm_bench.train_cli", "train a baseline on a task"),
-    "eval": ("swarm_bench.eval_cli", "evaluate a run directory or a scripted policy"),
-    "render": ("swarm_bench.render_cli", "write a video, GIF or PNG strip of a trained or scripted policy"),
-    "experiment": ("swarm_bench.experiment_cli", "run and report experiment grids (experiments/*.toml)"),
-    "leaderboard": ("swarm_bench.leaderboard.cli", "validate, submit, verify and build leaderboard entries"),
+    "list": ("swarm_bench.cli.list", "list registered tasks"),
+    "bench": ("swarm_bench.cli.bench", "measure env-steps/s of a task per batch size"),
+    "train": ("swarm_bench.cli.train", "train a baseline on a task"),
+    "eval": ("swarm_bench.cli.eval", "evaluate a run directory or a scripted policy"),
+    "render": ("swarm_bench.cli.render", "write a video, GIF or PNG strip of a trained or scripted policy"),
+    "experiment": ("swarm_bench.cli.experiment", "run and report experiment grids (experiments/*.toml)"),
+    "leaderboard": ("swarm_bench.cli.leaderboard", "validate, submit, verify and build leaderboard entries"),
 }
 
 
@@ -100,7 +103,7 @@ def main(argv: list[str] | None = None) -> int:
         print(f"swarm-bench {args.command}: error: {os_error_line(exc)}", file=sys.stderr)
         return 2
     except Exception as exc:
-        if "RESOURCE_EXHAUSTED" not in str(exc):
+        if not is_out_of_memory(exc):
             raise
         print(f"swarm-bench {args.command}: error: {out_of_memory_line(args)}", file=sys.stderr)
         return 2
@@ -110,7 +113,3 @@ def main(argv: list[str] | None = None) -> int:
         hint = getattr(args, "interrupt_hint", None)
         print(f"\nswarm-bench {args.command}: interrupted" + (f"; {hint}" if hint else ""), file=sys.stderr)
         return 130
-
-
-if __name__ == "__main__":
-    sys.exit(main())

@@ -9,14 +9,14 @@
 A run directory defaults to its trained policy (``--run-seed`` picks the training seed);
 a task id defaults to the greedy chase. ``--agent I`` draws agent I's belief beside the
 truth (belief runs, or a task with ``--belief``). The format follows ``--out``'s
-extension (see :mod:`swarm_bench.rendering.video`).
+extension (see :mod:`swarm_bench.rendering.video`). The work is
+:func:`swarm_bench.rendering.episodes.render_episodes`.
 """
 
 from __future__ import annotations
 
 import argparse
 import os
-import time
 
 _POLICIES = ("trained", "random", "greedy")
 
@@ -41,7 +41,7 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--max-steps", type=int, default=None, help="cut each episode after this many steps")
 
 
-def policy_for(args: argparse.Namespace):
+def _policy_for(args: argparse.Namespace):
     """``(env, act_fn, params)`` of the target and policy named on the command line."""
     import swarm_bench
     from swarm_bench.policies import make_policy
@@ -66,29 +66,6 @@ def policy_for(args: argparse.Namespace):
     return env, make_policy(args.policy or "greedy", env), None
 
 
-def render_episodes(env, act_fn, params, out: str, episodes: int = 1, seed: int = 0, agent: int | None = None,
-                    size: int = 480, fps: float = 10.0, max_steps: int | None = None) -> dict:
-    """Roll out ``episodes`` episodes, render and write them to ``out``; returns timings.
-
-    Shared by ``swarm-bench render`` and ``swarm-bench train --video``. The dict holds
-    ``frames``, ``rollout_s``, ``render_s`` and ``write_s`` (wall-clock seconds).
-    """
-    import jax
-
-    from swarm_bench.rendering import render, rollout, write_video
-    from swarm_bench.rendering.video import check_path
-
-    check_path(out)  # before minutes of work
-    t0 = time.perf_counter()
-    traj = rollout(env, act_fn, params, jax.random.key(seed), episodes=episodes, max_steps=max_steps)
-    t1 = time.perf_counter()
-    frames = render(env, traj.states, rewards=traj.rewards, agent=agent, size=size)
-    t2 = time.perf_counter()
-    write_video(out, frames, fps=fps)
-    return {"frames": len(frames), "rollout_s": t1 - t0, "render_s": t2 - t1,
-            "write_s": time.perf_counter() - t2, "lengths": traj.lengths}
-
-
 def run(args: argparse.Namespace) -> int:
     """Write the requested video and print what was written."""
     from swarm_bench.rendering.deps import MissingRenderDependency
@@ -98,7 +75,9 @@ def run(args: argparse.Namespace) -> int:
                              ("--max-steps", args.max_steps, 1)):
         if value is not None and value < low:
             raise ValueError(f"{flag} must be >= {low}, got {value}")
-    env, act_fn, params = policy_for(args)
+    from swarm_bench.rendering.episodes import render_episodes
+
+    env, act_fn, params = _policy_for(args)
     try:
         info = render_episodes(env, act_fn, params, args.out, args.episodes, args.seed, args.agent,
                                args.size, args.fps, args.max_steps)
