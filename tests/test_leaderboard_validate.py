@@ -245,6 +245,22 @@ def test_unknown_missing_and_wrong_type_keys_at_every_level(tmp_path, board):
     assert_problem(probs, "$.hyperparameters", "expected a JSON object")
 
 
+def test_schema_keywords_read_strictly(tmp_path):
+    # jsonschema's defaults would accept all three; the board's files mean them strictly.
+    _, sub = make_submission(tmp_path)
+    sub["schema_version"] = 1.0                       # a float is not the format version 1
+    sub["method"]["slug"] += "\n"                     # Python's $ would match before the newline
+    seeds = sub["results"]["catmouse-grid-v0"]["seeds"]
+    seeds["x"] = {"returns": "not checked"}          # an invalid key name is the one problem
+    probs = validate.Problems()
+    validate.check_schema(sub, json.loads(schema.schema_path().read_text()), "$", probs)
+    assert_problem(probs, "$.schema_version", "must be 1")
+    assert_problem(probs, "$.method.slug", "does not match")
+    assert_problem(probs, f"{G}.seeds.x", "does not match")
+    assert [p for p in probs if p.where.startswith(f"{G}.seeds.x")] == \
+        [p for p in probs if p.where == f"{G}.seeds.x"] and len(probs) == 3
+
+
 # --- board-dependent problems --------------------------------------------------------------------
 
 def test_seeds_cherry_picked_too_few_and_unequal(tmp_path, board):

@@ -9,7 +9,8 @@ JSON Schema of :mod:`.schema`), optionally ``verification.json`` (written by
   or special files, size limits (:data:`MAX_SUBMISSION_BYTES`, :data:`MAX_PARAMS_BYTES`,
   :data:`MAX_DIR_BYTES`);
 - ``submission.json``: UTF-8 JSON, no duplicate keys, no ``NaN``/``Infinity`` (literal or
-  overflowing), then the schema (unknown/missing keys, types, patterns) at every level;
+  overflowing), then the JSON Schema through ``jsonschema`` (unknown/missing keys, types,
+  patterns) at every level;
 - against the board: board name, accepted swarm-bench version, exactly the board's
   tasks, config hashes equal to the board's AND the installed task's, ``env_steps``
   within the budget, the board's evaluation protocol, exactly ``episodes_per_seed``
@@ -25,14 +26,12 @@ JSON Schema of :mod:`.schema`), optionally ``verification.json`` (written by
   cannot be checked at all is one folder's problem, and a folder of submissions is also
   checked for entries copying another's parameters or returns.
 
-``swarm-bench leaderboard validate PATH [--json] [--board B]`` runs it on one folder or
-on every folder inside PATH; exit status 0 when all are valid, 1 when any has a
-problem, 2 for usage errors.
+:func:`validate_path` runs it on one folder or on every folder inside a path
+(``swarm-bench leaderboard validate PATH [--json] [--board B]``, :mod:`swarm_bench.cli.leaderboard`).
 """
 
 from __future__ import annotations
 
-import argparse
 import dataclasses
 import datetime
 import hashlib
@@ -187,7 +186,7 @@ def parse_json_strict(data: bytes, name: str, probs: Problems) -> tuple[bool, An
     return True, obj
 
 
-# --- schema check (the subset of JSON Schema that schema.py uses) ----------------------------------
+# --- schema check: the jsonschema validator, problems worded with their fixes --------------------
 
 _JSON_TYPES = {"object": "a JSON object", "array": "a JSON array", "string": "a JSON string",
                "integer": "a JSON integer", "number": "a JSON number", "boolean": "true or false",
@@ -219,78 +218,140 @@ def _kind(x: Any) -> str:
     return type(x).__name__
 
 
+_VALIDATOR_CLASS: Any = None
+
+
+def _validator_class() -> Any:
+    """Draft 2020-12 of ``jsonschema``, with four keywords read as this board's files mean them.
+
+    - ``integer`` is a JSON integer only: jsonschema also counts ``300000.0``, which the
+      schema's readers (``json`` gives a float) do not;
+    - ``const`` compares types too (``1.0`` is not the format version ``1``);
+    - ``pattern`` matches the whole string (ECMA-262's ``$``; Python's also matches before
+      a final newline, which would let ``"slug\n"`` through);
+    - ``required``, ``propertyNames`` and ``additionalProperties: false`` report each key
+      as its own error at the key's path (one problem, one fix, each), in file order.
+    """
+    global _VALIDATOR_CLASS
+    if _VALIDATOR_CLASS is not None:
+        return _VALIDATOR_CLASS
+    from jsonschema import Draft202012Validator, ValidationError, validators
+
+    def const(validator, c, instance, schema):
+        if type(instance) is not type(c) or instance != c:
+            yield ValidationError(f"{instance!r} is not {c!r}")
+
+    def pattern(validator, pat, instance, schema):
+        if validator.is_type(instance, "string") and not re.fullmatch(pat, instance):
+            yield ValidationError(f"{instance!r} does not match {pat!r}")
+
+    def required(validator, keys, instance, schema):
+        if validator.is_type(instance, "object"):
+            for k in keys:
+                if k not in instance:
+                    yield ValidationError(f"{k!r} is a required property", path=[k])
+
+    def property_names(validator, names, instance, schema):
+        if validator.is_type(instance, "object"):
+            for k in instance:
+                if any(True for _ in validator.descend(instance=k, schema=names)):
+                    yield ValidationError(f"key {k!r} is not a valid name", path=[k])
+
+    def additional_properties(validator, extra, instance, schema):
+        if not validator.is_type(instance, "object"):
+            return
+        props = schema.get("properties", {})
+        for k in instance:
+            if k in props:
+                continue
+            if validator.is_type(extra, "object"):
+                yield from validator.descend(instance[k], extra, path=k)
+            elif extra is False:
+                yield ValidationError(f"unknown key {k!r}", path=[k])
+
+    strict_integer = Draft202012Validator.TYPE_CHECKER.redefine(
+        "integer", lambda checker, x: isinstance(x, int) and not isinstance(x, bool))
+    _VALIDATOR_CLASS = validators.extend(
+        Draft202012Validator,
+        {"const": const, "pattern": pattern, "required": required, "propertyNames": property_names,
+         "additionalProperties": additional_properties},
+        type_checker=strict_integer)
+    return _VALIDATOR_CLASS
+
+
+#: What is wrong with a value failing a keyword: templates over ``x`` (the value), ``v`` (the
+#: keyword's value), ``xj``/``vj`` (their JSON), ``n`` (the value's length) and ``kind``/``want``
+#: (its JSON type and the one expected).
+_PROBLEM = {
+    "const": "is {xj}, must be {vj}",
+    "type": "is {kind}, expected {want}",
+    "minLength": "is shorter than {v} character(s)",
+    "maxLength": "is {n} characters long, at most {v} allowed",
+    "pattern": "{xj:.200} does not match {v}",
+    "minimum": "is {x}, must be >= {v}",
+    "maximum": "is {x}, must be <= {v}",
+    "minItems": "has {n} item(s), at least {v} needed",
+    "maxItems": "has {n} items, at most {v} allowed",
+    "minProperties": "has {n} entries, at least {v} needed",
+}
+#: The fix, where it is not "fix it"; the schema node's description follows it.
+_FIX = {"const": "set it to {vj}", "type": "write {want}", "minLength": "fill it in",
+        "maxLength": "shorten it", "minProperties": "fill it in"}
+
+
+def _problem(err: Any, where: str) -> tuple[str, str, str] | None:
+    """``(where, problem, fix)`` of one jsonschema error (None for a keyword the schema does not use)."""
+    x, sch, v, kw = err.instance, err.schema, err.validator_value, err.validator
+    doc = sch.get("description", "") if isinstance(sch, dict) else ""
+    hint = f" ({doc})" if doc else ""
+    if kw in _PROBLEM:
+        fields = {"x": x, "v": v, "xj": json.dumps(x), "vj": json.dumps(v), "kind": _kind(x),
+                  "n": len(x) if isinstance(x, str | list | dict) else 0,
+                  "want": _JSON_TYPES.get(v, v) if isinstance(v, str) else v}
+        fix = _FIX.get(kw, "fix it").format(**fields)
+        return where, _PROBLEM[kw].format(**fields), fix + hint
+    # The per-key keywords: the error's path ends in the key (see _validator_class).
+    key = err.path[-1] if err.path else None
+    props = sch.get("properties", {})
+    if kw == "required":
+        sub = props.get(key, {}).get("description", "")
+        return where, "required key is missing", f"add {key!r}" + (f" ({sub})" if sub else "")
+    if kw == "propertyNames":
+        return where, f"key {key!r} does not match {v.get('pattern')}", f"rename or remove it{hint}"
+    if kw == "additionalProperties":
+        return where, f"unknown key {key!r}", f"remove it; allowed keys here: {', '.join(props) or 'none'}"
+    return None
+
+
 def check_schema(x: Any, sch: dict[str, Any], where: str, probs: Problems,
                  root: dict[str, Any] | None = None) -> None:
-    """Check ``x`` against ``sch`` (the JSON Schema subset of :mod:`.schema`), adding problems.
+    """Check ``x`` against the JSON Schema ``sch`` (draft 2020-12, :mod:`.schema`), adding problems.
 
-    Keywords: ``$ref`` (local ``#/$defs/...``), ``const``, ``type``, ``minLength``,
-    ``maxLength``, ``pattern`` (whole string), ``minimum``, ``maximum``, ``minItems``,
-    ``maxItems``, ``items``, ``minProperties``, ``propertyNames``, ``required``,
-    ``properties``, ``additionalProperties``.
+    The validation is ``jsonschema``'s (see :func:`_validator_class` for the four keywords
+    read strictly); this function words each error as a problem at its JSON path under
+    ``where`` with a fix, using the ``description`` of the schema node as the hint. The
+    value under a key whose name is invalid is not checked further (the key is the
+    problem). ``root`` is accepted for compatibility and ignored: ``$ref`` resolves
+    against ``sch``.
     """
-    root = sch if root is None else root
-    if "$ref" in sch:
-        ref = sch["$ref"]
-        if not ref.startswith("#/$defs/"):
-            raise ValueError(f"unsupported $ref {ref!r}")
-        sch = root["$defs"][ref[len("#/$defs/"):]]
-    doc = sch.get("description", "")
-    hint = f" ({doc})" if doc else ""
-    if "const" in sch:
-        c = sch["const"]
-        if type(x) is not type(c) or x != c:
-            probs.add(where, f"is {json.dumps(x)}, must be {json.dumps(c)}",
-                      f"set it to {json.dumps(c)}{hint}")
-        return
-    t = sch.get("type")
-    if t is not None and not _type_ok(x, t):
-        probs.add(where, f"is {_kind(x)}, expected {_JSON_TYPES[t]}", f"write {_JSON_TYPES[t]}{hint}")
-        return
-    if isinstance(x, str):
-        if "minLength" in sch and len(x) < sch["minLength"]:
-            probs.add(where, f"is shorter than {sch['minLength']} character(s)", f"fill it in{hint}")
-        if "maxLength" in sch and len(x) > sch["maxLength"]:
-            probs.add(where, f"is {len(x)} characters long, at most {sch['maxLength']} allowed",
-                      f"shorten it{hint}")
-        if "pattern" in sch and not re.fullmatch(sch["pattern"], x):
-            probs.add(where, f"{json.dumps(x)[:200]} does not match {sch['pattern']}", f"fix it{hint}")
-    if isinstance(x, int | float) and not isinstance(x, bool) and not math.isnan(x):
-        if "minimum" in sch and x < sch["minimum"]:
-            probs.add(where, f"is {x}, must be >= {sch['minimum']}", f"fix it{hint}")
-        if "maximum" in sch and x > sch["maximum"]:
-            probs.add(where, f"is {x}, must be <= {sch['maximum']}", f"fix it{hint}")
-    if isinstance(x, list):
-        if "minItems" in sch and len(x) < sch["minItems"]:
-            probs.add(where, f"has {len(x)} item(s), at least {sch['minItems']} needed", f"fix it{hint}")
-        if "maxItems" in sch and len(x) > sch["maxItems"]:
-            probs.add(where, f"has {len(x)} items, at most {sch['maxItems']} allowed", f"fix it{hint}")
-        if "items" in sch:
-            for i, v in enumerate(x):
-                check_schema(v, sch["items"], _child(where, i), probs, root)
-    if isinstance(x, dict):
-        if "minProperties" in sch and len(x) < sch["minProperties"]:
-            probs.add(where, f"has {len(x)} entries, at least {sch['minProperties']} needed",
-                      f"fill it in{hint}")
-        props = sch.get("properties", {})
-        for k in sch.get("required", []):
-            if k not in x:
-                sub = props.get(k, {}).get("description", "")
-                probs.add(_child(where, k), "required key is missing",
-                          f"add {k!r}" + (f" ({sub})" if sub else ""))
-        name_pat = sch.get("propertyNames", {}).get("pattern")
-        extra = sch.get("additionalProperties", True)
-        for k, v in x.items():
-            if name_pat is not None and not re.fullmatch(name_pat, k):
-                probs.add(_child(where, k), f"key {k!r} does not match {name_pat}",
-                          f"rename or remove it{hint}")
-                continue
-            if k in props:
-                check_schema(v, props[k], _child(where, k), probs, root)
-            elif extra is False:
-                allowed = ", ".join(props) or "none"
-                probs.add(_child(where, k), f"unknown key {k!r}", f"remove it; allowed keys here: {allowed}")
-            elif isinstance(extra, dict):
-                check_schema(v, extra, _child(where, k), probs, root)
+    errors = list(_validator_class()(sch).iter_errors(x))
+    bad_names = {tuple(e.absolute_path) for e in errors if e.validator == "propertyNames"}
+    # A value of the wrong type (or not the constant) is one problem: the node's other
+    # keywords (a minimum on a fractional "integer") would only repeat it.
+    wrong = {(tuple(e.absolute_path), id(e.schema)) for e in errors if e.validator in ("type", "const")}
+    for err in errors:
+        path = tuple(err.absolute_path)
+        if err.validator != "propertyNames" and any(path[:len(b)] == b for b in bad_names):
+            continue
+        if err.validator not in ("type", "const") and (path, id(err.schema)) in wrong:
+            continue
+        at = where
+        for step in path:
+            at = _child(at, step)
+        row = _problem(err, at)
+        if row is None:
+            raise ValueError(f"schema keyword {err.validator!r} has no problem wording; add it to _problem")
+        probs.add(*row)
 
 
 # --- the folder ---------------------------------------------------------------------------------
@@ -741,23 +802,3 @@ def format_report(reports: dict[str, list[Problem]]) -> str:
     bad = sum(1 for v in reports.values() if v)
     lines.append(f"{len(reports)} submission(s) checked, {bad} invalid")
     return "\n".join(lines)
-
-
-def add_arguments(p: argparse.ArgumentParser) -> None:
-    """Options of ``swarm-bench leaderboard validate``."""
-    p.add_argument("path", metavar="PATH", help="a submission folder, or a folder of submission folders")
-    p.add_argument("--json", action="store_true", help="print a machine-readable JSON report")
-    p.add_argument("--board", default=None,
-                   help="board name or .toml path to check against "
-                        "(default: the board each submission names)")
-
-
-def run(args: argparse.Namespace) -> int:
-    """Validate, print the report; 0 when all valid, 1 when any problem."""
-    board = load_board(args.board) if args.board else None
-    reports = validate_path(args.path, board)
-    if args.json:
-        print(json.dumps(report_json(reports), indent=2))
-    else:
-        print(format_report(reports))
-    return 0 if all(not v for v in reports.values()) else 1
