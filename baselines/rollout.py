@@ -78,3 +78,49 @@ def rollout(env, policy: ActorCritic, params: dict, carry: EnvCarry,
         return env_step(env, policy, params, c)
 
     return jax.lax.scan(body, carry, None, length=num_steps)
+
+
+def values_of(policy: ActorCritic, params: dict, obs: jax.Array, gs: jax.Array) -> jax.Array:
+    """Critic values ``[..., K]`` of observations ``[..., A, obs_dim]`` and global states ``[..., G]``.
+
+    Any number of leading axes (time, envs) are flattened into one batch, so the critic
+    runs as one large matrix product instead of one small product per step.
+    """
+    lead = obs.shape[:-2]
+    flat_obs = obs.reshape((-1,) + obs.shape[-2:])
+    flat_gs = gs.reshape((-1,) + gs.shape[len(lead):])
+    v = jax.vmap(policy.value, in_axes=(None, 0, 0))(params, flat_obs, flat_gs)
+    return v.reshape(lead + v.shape[1:])
+
+
+def _act_step(env, policy: ActorCritic, params: dict,
+              carry: EnvCarry) -> tuple[EnvCarry, tuple[Transition, jax.Array, jax.Array]]:
+    """:func:`env_step` without the critic: values come later, from :func:`values_of`."""
+    key, k_act = jax.random.split(carry.key)
+    keys = jax.random.split(k_act, carry.obs.shape[0])
+    raw, logp = jax.vmap(policy.sample, in_axes=(None, 0, 0, 0))(params, carry.obs, carry.gs, keys)
+    env_state, ts = env.step(carry.env_state, jax.vmap(policy.to_env)(raw))
+    done = jnp.logical_or(ts.terminated, ts.truncated)
+    reward = jax.vmap(policy.stream_reward)(ts.reward)
+    tr = Transition(
+        obs=carry.obs, gs=carry.gs, action=raw, log_prob=logp, value=jnp.zeros_like(reward),
+        reward=reward, terminated=ts.terminated, truncated=ts.truncated,
+        final_value=jnp.zeros_like(reward),
+        episode_return=jnp.where(done, jnp.sum(ts.info["episode_return"], axis=-1), 0.0),
+        episode_length=jnp.where(done, ts.info["episode_length"], 0).astype(jnp.int32),
+        reward_terms={k: jnp.sum(v, axis=-1) for k, v in ts.info.items() if k.startswith(REWARD_TERM_PREFIX)},
+    )
+    gs = env.global_state(env_state)
+    return EnvCarry(env_state, ts.obs, gs, key), (tr, ts.info["final_obs"], ts.info["final_global_state"])
+
+
+def rollout_deferred(env, policy: ActorCritic, params: dict, carry: EnvCarry,
+                     num_steps: int) -> tuple[EnvCarry, Transition]:
+    """Same result as :func:`rollout`, with the critic run once over the whole rollout after the scan."""
+    def body(c: EnvCarry, _: None):
+        return _act_step(env, policy, params, c)
+
+    carry, (traj, final_obs, final_gs) = jax.lax.scan(body, carry, None, length=num_steps)
+    traj = traj.replace(value=values_of(policy, params, traj.obs, traj.gs),
+                        final_value=values_of(policy, params, final_obs, final_gs))
+    return carry, traj

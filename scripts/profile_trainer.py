@@ -39,9 +39,13 @@ def profile(task: str, algo: str, task_over: dict, algo_over: dict, seeds: int, 
             phases: bool) -> dict:
     from swarm_bench.baselines import train as T
     from swarm_bench.baselines.loss import Batch
-    from swarm_bench.baselines.rollout import rollout
     from swarm_bench.baselines.run import new_run
 
+    import swarm_bench.baselines.rollout as R
+
+    deferred = bool(algo_over.pop("x.deferred", False))
+    T.rollout = R.rollout_deferred if deferred else R.rollout  # the rollout train_update calls
+    T._JITTED.clear()
     _, env, setup = new_run(task, task_over, algo, algo_over, list(range(seeds)), 10**9, eval_episodes=0)
     spu = setup.steps_per_update
     keys = T.seed_keys(list(range(seeds)))
@@ -49,7 +53,7 @@ def profile(task: str, algo: str, task_over: dict, algo_over: dict, seeds: int, 
     states = _block(T.vmapped_init(setup, keys))
     init_s = time.perf_counter() - t
     first, best, _ = _timed(lambda s: T.vmapped_chunk(setup, s, chunk), states)
-    row = {"task": task, "algo": algo, "task_over": task_over, "algo_over": algo_over, "seeds": seeds,
+    row = {"task": task, "algo": algo, "deferred_values": deferred, "task_over": task_over, "algo_over": algo_over, "seeds": seeds,
            "num_envs": setup.cfg.num_envs, "num_steps": setup.cfg.num_steps,
            "minibatches": setup.cfg.num_minibatches, "epochs": setup.cfg.update_epochs,
            "init_s": init_s, "chunk_compile_plus_run_s": first, "chunk_s": best,
@@ -59,7 +63,7 @@ def profile(task: str, algo: str, task_over: dict, algo_over: dict, seeds: int, 
 
         def roll_only(state):
             def body(c, _):
-                c2, traj = rollout(setup.env, setup.policy, state.params, c, cfg.num_steps)
+                c2, traj = T.rollout(setup.env, setup.policy, state.params, c, cfg.num_steps)
                 return c2, jnp.sum(traj.reward) + jnp.sum(traj.value)
             return jax.lax.scan(body, state.env, None, length=chunk)
 
@@ -67,7 +71,7 @@ def profile(task: str, algo: str, task_over: dict, algo_over: dict, seeds: int, 
         _, roll_s, _ = _timed(f_roll, states)
 
         def one_batch(state):
-            carry, traj = rollout(setup.env, setup.policy, state.params, state.env, cfg.num_steps)
+            carry, traj = T.rollout(setup.env, setup.policy, state.params, state.env, cfg.num_steps)
             adv, ret = T.advantages(setup, state.params, carry, traj)
             flat = lambda x: x.reshape((-1,) + x.shape[2:])
             return Batch(obs=flat(traj.obs), gs=flat(traj.gs), action=flat(traj.action),
@@ -96,7 +100,7 @@ def parse_variant(text: str) -> tuple[str, str, dict, dict]:
     for kv in filter(None, rest.split(";")):
         k, _, v = kv.partition("=")
         val = json.loads(v) if v not in ("true", "false") else v == "true"
-        (task_over if k.startswith("t.") else algo_over)[k.removeprefix("t.")] = val
+        (task_over if k.startswith("t.") else algo_over)[k.removeprefix("t.")] = val  # x.*: code switches
     return task, algo, task_over, algo_over
 
 
