@@ -27,6 +27,10 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
             q.add_argument("--shard", default=None, metavar="K/N",
                            help="run only every N-th run from the K-th (one process per GPU: "
                                 "CUDA_VISIBLE_DEVICES=K ... --shard K/N)")
+            q.add_argument("--jobs", default="auto", metavar="N|auto",
+                           help="worker processes sharing the grid on this machine (they compile in "
+                                "parallel); auto = half the cores (<= 8) with an NVIDIA GPU, else 1")
+            q.add_argument("--worker", action="store_true", help=argparse.SUPPRESS)
     q = sub.add_parser("report", help="write OUT/report/report.md, summary.json and figures",
                        description="write OUT/report/report.md, summary.json and figures")
     q.add_argument("out", help="the --out DIR of 'experiment run'")
@@ -54,10 +58,26 @@ def run(args: argparse.Namespace) -> int:
         print(f"{len(plan.runs())} runs for {len(plan.cells)} cells, {steps:,} env steps in all "
               "(seeds x steps)")
         return 0
-    from swarm_bench.experiments.runner import parse_shard, run_plan
+    from swarm_bench.experiments.runner import ordered_runs, parse_shard, run_plan, shard_runs, status
+    from swarm_bench.experiments.workers import parse_jobs, run_workers
 
     shard = parse_shard(args.shard)
+    jobs = 1 if args.worker else parse_jobs(args.jobs)
     args.interrupt_hint = f"finished runs are kept: rerun the same command to continue ({args.out})"
-    run_plan(plan, args.out, progress=not args.no_progress, cache_dir=args.cache_dir, shard=shard)
+    if jobs > 1:
+        extra = [f"--{k.replace('_', '-')}={v}" for k, v in
+                 (("seeds", args.seeds), ("steps", args.steps), ("cache_dir", args.cache_dir),
+                  ("shard", args.shard)) if v is not None]
+        rids = [rid for rid, _ in shard_runs(ordered_runs(plan), shard)]
+        count = lambda: (sum(status(args.out, r) == "done" for r in rids), len(rids))  # noqa: E731
+        rc = run_workers(args.file, args.out, jobs, extra, count_done=count)
+        # A worker that failed left its runs unfinished: say so instead of reporting success.
+        done, total = count()
+        if rc or done < total:
+            raise SystemExit(f"error: {total - done} of {total} runs unfinished (worker exit code {rc}); "
+                             f"rerun the same command to continue them ({args.out})")
+    else:
+        run_plan(plan, args.out, progress=not args.no_progress, cache_dir=args.cache_dir, shard=shard,
+                 claim=args.worker)
     print(f"done: {args.out} (next: swarm-bench experiment report {args.out})")
     return 0
