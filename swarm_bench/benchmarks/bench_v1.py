@@ -1,8 +1,12 @@
-"""GPU measurements of catmouse-continuous-v1 (issue 18): speed vs MPE and v0, JAX vs Warp
-agreement, soundness, solver settings and a stage profile, in one process.
+"""GPU measurements of catmouse-continuous-v1 (issue 18): speed vs MPE and v0, a per-stage
+profile, soundness per size, what each physics setting costs and buys, JAX vs Warp agreement,
+in one process, every part checking ``--budget-s`` before each item it starts.
 
     XLA_PYTHON_CLIENT_PREALLOCATE=false python -m swarm_bench.benchmarks.bench_v1 \
-        --parts agree,sound,settings,stages,speed --out $OUT/v1.json
+        --parts speed,stages,sound,settings --budget-s 420 --out $OUT/v1.json
+
+CPU smoke run (tiny batches, MJX-JAX measured as "warp"): ``--impl jax --batch-div 2048
+--sizes 3+2 --sound-batch 2 --sound-steps 5 --steps 2 --reps 1``.
 
 Throughput protocol (as ``bench_vs_mpe``): one jitted ``lax.scan`` of ``--steps`` steps over a
 batch, uniform random actions drawn inside, every observation, reward and the communication
@@ -57,10 +61,17 @@ def v1(n: int, m: int, impl: str, batch: int, **kw):
                             warp_max_envs=batch, **kw)
 
 
-def env_rate(env, batch: int, steps: int, reps: int) -> float:
-    """Env-steps/s of ``Batched(AutoReset(env), batch)`` under random actions (outputs consumed)."""
-    benv = Batched(AutoReset(env), batch)
-    state, _ = jax.jit(benv.reset)(jax.random.key(0))
+def env_rate(env, batch: int, steps: int, reps: int, autoreset: bool = True, compact: bool = True) -> float:
+    """Env-steps/s of ``Batched(AutoReset(env), batch)`` under random actions (outputs consumed);
+    ``compact=False``: ``vmap(AutoReset(env).step)`` (a full reset evaluated every step);
+    ``autoreset=False``: the bare ``vmap(env.step)``."""
+    if autoreset:
+        benv = Batched(AutoReset(env), batch, compact=compact)
+        state, _ = jax.jit(benv.reset)(jax.random.key(0))
+        step = benv.step
+    else:
+        state, _ = jax.jit(jax.vmap(env.reset))(jax.random.split(jax.random.key(0), batch))
+        step = jax.vmap(env.step)
     lo, hi = float(env.action_space.low[0]), float(env.action_space.high[0])
     shape = (batch, *env.action_shape)
 
@@ -68,7 +79,7 @@ def env_rate(env, batch: int, steps: int, reps: int) -> float:
     def roll(state, key):
         def body(carry, k):
             s, acc = carry
-            s, ts = benv.step(s, jax.random.uniform(k, shape, minval=lo, maxval=hi))
+            s, ts = step(s, jax.random.uniform(k, shape, minval=lo, maxval=hi))
             return (s, acc + jnp.sum(ts.obs) + jnp.sum(ts.reward) + jnp.sum(ts.info["components"])), None
         return jax.lax.scan(body, (state, jnp.float32(0)), jax.random.split(key, steps))[0]
 
@@ -159,38 +170,60 @@ def _loop(step, s, acts):
 
 
 def part_sound(a) -> None:
-    """Soundness under Warp: 16 + 8 (bang, greedy, pile) and 64 + 32 (bang), ``--sound-batch`` envs."""
-    for (n, m), pols in (((16, 8), ("bang", "greedy", "pile")), ((64, 32), ("bang",))):
-        env = v1(n, m, WARP, 1024)
-        for pol in pols:
-            emit(part="sound", cats=n, mice=m, **measure(env, pol, a.sound_batch, 200))
+    """Soundness under Warp at the defaults, every size of ``--sizes`` (bang; 16 + 8 also greedy
+    and pile), ``--sound-batch`` envs x 200 control steps."""
+    for n, m in _sizes(a):
+        for pol in (("bang", "greedy", "pile") if (n, m) == (16, 8) else ("bang",)):
+            if time.time() - _T0 > a.budget_s:
+                return
+            emit(part="sound", cats=n, mice=m, **measure(v1(n, m, WARP, a.sound_batch), pol, a.sound_batch, a.sound_steps))
 
 
-SETTINGS = ({}, {"substeps": 2}, {"substeps": 3}, {"solver": "CG"}, {"iterations": 2},
-            {"contact_margin": 0.0})
+def _sizes(a) -> list[tuple[int, int]]:
+    return [tuple(int(x) for x in s.split("+")) for s in a.sizes.split(",")]
+
+
+#: Physics settings swept at 16 + 8 (rate and soundness) and, marked True, soundness at 64 + 32.
+SETTINGS = (({}, True), ({"substeps": 3}, False), ({"substeps": 5}, True), ({"substeps": 2}, False),
+            ({"iterations": 2}, True), ({"ls_iterations": 2}, False), ({"solver": "CG"}, False),
+            ({"contact_dampratio": 0.7}, False), ({"contact_dmin": 0.95, "contact_dmax": 0.99}, False),
+            ({"substeps": 3, "iterations": 2}, True), ({"contacts_per_env_x": 2}, True),
+            ({"unroll_substeps": False}, False))
+
+
+def _configured(n: int, m: int, batch: int, kw: dict):
+    """A Warp v1 env with settings ``kw``; two are not task parameters: ``contacts_per_env_x``
+    (Warp contact buffers that many times the planar bound: do dropped contacts matter?) and
+    ``unroll_substeps`` (the substep loop as fori_loop or straight-line code)."""
+    kw = dict(kw)
+    x, unroll = kw.pop("contacts_per_env_x", 1), kw.pop("unroll_substeps", None)
+    env = v1(n, m, WARP, batch, **kw)
+    if x != 1 and env.impl == "warp":
+        from swarm_bench._mjx import mjx
+        per_env = x * (3 * (n + m + env.n_obstacles + 4) + 8)
+        env._data0 = mjx.make_data(env.mj_model, impl="warp", naconmax=per_env * batch, njmax=per_env)
+    if unroll is not None:
+        env.unroll_substeps = unroll
+    return env
 
 
 def part_settings(a) -> None:
-    """What each solver/step setting costs (16 + 8 and 32 + 16, Warp) and what soundness it gives."""
-    for (n, m), b in (((16, 8), 32768 // DIV),):
-        for kw in SETTINGS:
-            env = v1(n, m, WARP, b, **kw)
-            rate = env_rate(env, b, a.steps, a.reps)
-            snd = measure(env, "bang", 512, 200) if (n, m) == (16, 8) else {}
-            emit(part="settings", cats=n, mice=m, batch=b, settings=kw, rate=rate,
-                 body_p999=snd.get("body_p999"), wall_p999=snd.get("wall_p999"))
-            if time.time() - _T0 > a.budget_s:
-                return
-    # Contact buffer size (Warp): a tighter naconmax/njmax bound per env.
+    """What each physics setting costs (full step, 16 + 8, Warp, batch 32768 / DIV) and what it
+    gives: soundness under bang-bang actions at 16 + 8 and, for some, 64 + 32 (--sound-batch)."""
     b = 32768 // DIV
-    env = v1(16, 8, WARP, b)
-    from swarm_bench._mjx import mjx
-    for per_env in (40, 200):
-        kw = {"naconmax": per_env * b, "njmax": per_env} if env.impl == "warp" else {}
-        model = env.mj_model if env.impl == "warp" else env.mjx_model    # Warp wants an MjModel
-        env._data0 = mjx.make_data(model, impl=env.impl, **kw)
-        emit(part="settings", cats=16, mice=8, batch=b, settings={"contacts_per_env": per_env},
-             rate=env_rate(env, b, a.steps, a.reps))
+    for kw, big in SETTINGS:
+        if time.time() - _T0 > a.budget_s:
+            return
+        env = _configured(16, 8, b, kw)
+        row = dict(part="settings", settings=kw, cats=16, mice=8, batch=b, rate=env_rate(env, b, a.steps, a.reps))
+        snd = measure(_configured(16, 8, a.sound_batch, kw), "bang", a.sound_batch, a.sound_steps)
+        row.update({f"sound16_{k}": snd[k] for k in ("body_p999", "body_max", "wall_p999", "obstacle_p999",
+                                                      "inside_or_outside", "max_kinetic_energy")})
+        if big and time.time() - _T0 < a.budget_s:
+            snd = measure(_configured(64, 32, a.sound_batch, kw), "bang", a.sound_batch, a.sound_steps)
+            row.update({f"sound64_{k}": snd[k] for k in ("body_p999", "body_max", "wall_p999",
+                                                          "obstacle_p999", "inside_or_outside")})
+        emit(**row)
 
 
 def part_raw(a) -> None:
@@ -201,7 +234,7 @@ def part_raw(a) -> None:
     env = v1(n, m, WARP, b)
     s, _ = jax.jit(jax.vmap(env.reset))(jax.random.split(jax.random.key(0), b))
     ctrl = jnp.zeros((b, env.mj_model.nu))
-    mocap = jax.vmap(env._physics_mocap)(s)
+    mocap = jax.vmap(env.mocap_pos)(s)
     for mode in ("template", "carried"):
         @jax.jit
         def roll(qpos, mode=mode):
@@ -220,22 +253,38 @@ def part_raw(a) -> None:
 
 
 def part_stages(a) -> None:
-    """Cumulative per-stage rates at 16 + 8 (Warp, batch 32768): physics only, + mice, + obs,
-    + graph; and the bare vmapped step without AutoReset."""
+    """Per-stage profile at 16 + 8 (Warp, batch 32768 / DIV), env-steps/s:
+
+    - cumulative: physics (mice servos at rest), + mice, + observations, + graph;
+    - physics ablations: contacts off (no collision, no solver), physics + one extra
+      collision pass per substep on the stepped data (the difference is collision's cost);
+    - the mice alone (their evasion in a scan with positions advanced kinematically);
+    - the full step three ways: bare ``vmap(env.step)``, ``vmap(AutoReset(env).step)`` (a full
+      reset, i.e. the spawn, evaluated every step) and ``Batched(AutoReset(env))`` (resets only
+      where an episode ended), plus the vmapped reset alone (reset-steps/s).
+    """
+    import copy
+
+    import mujoco
+
+    from swarm_bench._mjx import mjx
     n, m, b = 16, 8, 32768 // DIV
     env = v1(n, m, WARP, b)
     c = env.cfg
     state, _ = jax.jit(jax.vmap(env.reset))(jax.random.split(jax.random.key(0), b))
 
+    def mice_of(s, km):
+        p = s.qpos.reshape(-1, 2)
+        return mice.mouse_velocities(
+            km, p[n:], s.heading, ~s.caught, p[:n], env._lo, env._hi, sense_radius=c.mouse_sense_radius,
+            flee_speed=c.mouse_speed, wander_speed=c.mouse_wander_speed, flee_noise=c.mouse_flee_noise,
+            wander_noise=c.mouse_wander_noise)
+
     def partial(s, a_, upto):
         ctrl_m = jnp.zeros((2 * m,))
         key, km = jax.random.split(s.key)
         if upto >= 1:
-            p = s.qpos.reshape(-1, 2)
-            mv, heading, _ = mice.mouse_velocities(
-                km, p[n:], s.heading, ~s.caught, p[:n], env._lo, env._hi, sense_radius=c.mouse_sense_radius,
-                flee_speed=c.mouse_speed, wander_speed=c.mouse_wander_speed, flee_noise=c.mouse_flee_noise,
-                wander_noise=c.mouse_wander_noise)
+            mv, heading, _ = mice_of(s, km)
             ctrl_m, s = mv.reshape(-1), s.replace(heading=heading)
         qpos, qvel, warm = env._physics(s, jnp.concatenate([env._force(a_), ctrl_m]))
         s = s.replace(key=key, qpos=qpos, qvel=qvel, qacc_warmstart=warm)
@@ -247,35 +296,130 @@ def part_stages(a) -> None:
             acc = acc + jnp.sum(info["components"])
         return s, acc
 
+    def stage(name, fn, upto=0):
+        if time.time() - _T0 > a.budget_s:
+            return
+        try:
+            emit(part="stages", cats=n, mice=m, batch=b, stage=name, rate=stage_rate(fn, upto, state, b, n,
+                                                                                      a.steps, a.reps))
+        except Exception as e:  # noqa: BLE001
+            emit(part="stages", stage=name, error=f"{type(e).__name__}: {e}"[:600])
+
     for upto, name in enumerate(("physics", "+mice", "+obs", "+graph")):
-        emit(part="stages", cats=n, mice=m, batch=b, stage=name,
-             rate=stage_rate(partial, upto, state, b, n, a.steps, a.reps))
+        stage(name, partial, upto)
+
+    # Physics with contacts disabled: what collision + constraint solver cost together.
+    mj = copy.copy(env.mj_model)
+    mj.opt.disableflags |= int(mujoco.mjtDisableBit.mjDSBL_CONTACT)
+    off_model = mjx.put_model(mj, impl=env.impl)
+    off_data = mjx.make_data(mj if env.impl == "warp" else off_model, impl=env.impl)
+
+    def physics_off(s, a_, _):
+        d = off_data.replace(qpos=s.qpos, qvel=s.qvel, mocap_pos=env.mocap_pos(s),
+                             ctrl=jnp.concatenate([env._force(a_), jnp.zeros((2 * m,))]))
+        for _ in range(c.substeps):
+            d = mjx.step(off_model, d)
+        return s.replace(qpos=d.qpos, qvel=d.qvel), jnp.sum(d.qpos)
+    stage("physics, contacts off", physics_off)
+
+    # One more collision pass after every substep, on the stepped (so realistic) data.
+    if env.impl == "warp":
+        from mujoco.mjx.warp import collision_driver as mjxw_collision
+        collide = mjxw_collision.collision
+    else:
+        collide = mjx.collision
+
+    def physics_collide(s, a_, _):
+        d = env._data0.replace(qpos=s.qpos, qvel=s.qvel, qacc_warmstart=s.qacc_warmstart,
+                               mocap_pos=env.mocap_pos(s), ctrl=jnp.concatenate([env._force(a_),
+                                                                                 jnp.zeros((2 * m,))]))
+        extra = jnp.float32(0)
+        for _ in range(c.substeps):
+            d = mjx.step(env.mjx_model, d)
+            extra = extra + jnp.sum(collide(env.mjx_model, d).qpos)   # consumed: not dropped
+        return s.replace(qpos=d.qpos, qvel=d.qvel, qacc_warmstart=d.qacc_warmstart), jnp.sum(d.qpos) + extra
+    stage("physics + 1 extra collision per substep", physics_collide)
+
+    def mice_alone(s, a_, _):
+        key, km = jax.random.split(s.key)
+        mv, heading, _ = mice_of(s, km)
+        p = s.qpos.reshape(-1, 2)
+        p = p.at[n:].set(jnp.clip(p[n:] + c.control_dt * mv, env._lo, env._hi))
+        return s.replace(key=key, qpos=p.reshape(-1), heading=heading), jnp.sum(mv)
+    stage("mice alone (no physics)", mice_alone)
+
+    for who, kw in (("full step: vmap(env.step), no AutoReset", {"autoreset": False}),
+                    ("full step: vmap(AutoReset.step), reset every step", {"compact": False}),
+                    ("full step: Batched(AutoReset), resets where ended", {})):
+        if time.time() - _T0 > a.budget_s:
+            return
+        emit(part="stages", cats=n, mice=m, batch=b, stage=who, rate=env_rate(env, b, a.steps, a.reps, **kw))
+    reset = jax.jit(jax.vmap(env.reset))
+    emit(part="stages", cats=n, mice=m, batch=b, stage="reset alone (resets/s)",
+         rate=b / _timeit(lambda k: reset(jax.random.split(k, b))[0].qpos, (jax.random.key(3),), a.reps))
 
 
 def part_speed(a) -> None:
     """Full env step: v1 (Warp; JAX at small sizes), v0 and MPE at every size, best batch each."""
-    sizes = [tuple(int(x) for x in s.split("+")) for s in a.sizes.split(",")]
-    for n, m in sizes:
+    def one(who, n, m, b, fn):
+        try:
+            out = fn()
+            rate, extra = out if isinstance(out, tuple) else (out, {})
+            emit(part="speed", who=who, cats=n, mice=m, batch=b, rate=rate, **extra)
+        except Exception as e:  # noqa: BLE001  (e.g. out of memory at one batch: keep the rest)
+            emit(part="speed", who=who, cats=n, mice=m, batch=b, error=f"{type(e).__name__}: {e}"[:600])
+
+    for n, m in _sizes(a):
         _, batches = SIZES[(n, m)]
         for i, b in enumerate(x // DIV for x in batches):
-            emit(part="speed", who="v1-warp", cats=n, mice=m, batch=b, rate=env_rate(v1(n, m, WARP, b), b,
-                                                                                     a.steps, a.reps))
-            if (n + m) <= 24 and i == 0:        # MJX-JAX with contacts: slow, one batch is enough
-                emit(part="speed", who="v1-jax", cats=n, mice=m, batch=b,
-                     rate=env_rate(v1(n, m, "jax", b), b, a.steps, a.reps))
-            if (n, m) != (128, 64):
-                v0 = swarm_bench.make("catmouse-continuous-v0", n_cats=n, n_mice=m)
-                emit(part="speed", who="v0", cats=n, mice=m, batch=b, rate=env_rate(v0, b, a.steps, a.reps))
-                rate, ov = mpe_rate(n, m, b, a.steps, a.reps)
-                emit(part="speed", who="mpe", cats=n, mice=m, batch=b, rate=rate, **ov)
             if time.time() - _T0 > a.budget_s:
                 return
+            one("v1-warp", n, m, b, lambda: env_rate(v1(n, m, WARP, b), b, a.steps, a.reps))
+            if (n + m) <= 24 and i == 0:        # MJX-JAX with contacts: slow, one batch is enough
+                one("v1-jax", n, m, b, lambda: env_rate(v1(n, m, "jax", b), b, a.steps, a.reps))
+            one("v0", n, m, b, lambda: env_rate(swarm_bench.make("catmouse-continuous-v0", n_cats=n, n_mice=m),
+                                                b, a.steps, a.reps))
+            one("mpe", n, m, b, lambda: mpe_rate(n, m, b, a.steps, a.reps))
+
+
+def summary() -> str:
+    """The short tables printed last: best batch per size and who, v1 / MPE; stages; settings."""
+    best: dict = {}
+    for r in _RESULTS:
+        if r.get("part") == "speed" and "rate" in r:
+            k = (r["cats"], r["mice"], r["who"])
+            best[k] = max(best.get(k, 0.0), r["rate"])
+    out = ["| scene | v1 warp | v1 jax | v0 | MPE | v1 best / MPE |", "|---|---|---|---|---|---|"]
+    f = lambda x: f"{x / 1e6:.3f}M" if x else "-"  # noqa: E731
+    for n, m in sorted({(k[0], k[1]) for k in best}):
+        w, j, v0, mpe = (best.get((n, m, who), 0.0) for who in ("v1-warp", "v1-jax", "v0", "mpe"))
+        out.append(f"| {n} + {m} | {f(w)} | {f(j)} | {f(v0)} | {f(mpe)} | "
+                   f"{max(w, j) / mpe:.3f}x |" if mpe else f"| {n} + {m} | {f(w)} | {f(j)} | {f(v0)} | - | - |")
+    rows = [r for r in _RESULTS if r.get("part") == "stages" and "rate" in r]
+    if rows:
+        out += ["", "| stage (16 + 8) | rate |", "|---|---|"] + [f"| {r['stage']} | {f(r['rate'])} |" for r in rows]
+    rows = [r for r in _RESULTS if r.get("part") == "settings"]
+    if rows:
+        out += ["", "| setting | 16+8 rate | 16+8 body/wall p99.9 mm | 64+32 body/wall p99.9 mm |", "|---|---|---|---|"]
+        mm = lambda r, k: f"{1e3 * r[k]:.1f}" if k in r else "-"  # noqa: E731
+        for r in rows:
+            out.append(f"| {r['settings'] or 'default'} | {f(r.get('rate', 0))} | {mm(r, 'sound16_body_p999')} / "
+                       f"{mm(r, 'sound16_wall_p999')} | {mm(r, 'sound64_body_p999')} / {mm(r, 'sound64_wall_p999')} |")
+    rows = [r for r in _RESULTS if r.get("part") == "sound" and "body_p999" in r]
+    if rows:
+        out += ["", "| sound (defaults) | policy | body p99.9 / max mm | wall p99.9 mm | inside | max KE J |",
+                "|---|---|---|---|---|---|"]
+        out += [f"| {r['cats']} + {r['mice']} | {r['policy']} | {1e3 * r['body_p999']:.1f} / {1e3 * r['body_max']:.1f}"
+                f" | {1e3 * r['wall_p999']:.1f} | {r['inside_or_outside']} | {r['max_kinetic_energy']:.1f} |"
+                for r in rows]
+    return "\n".join(out)
 
 
 def main(argv: list[str] | None = None) -> int:
     """Run the chosen ``--parts``; JSON lines on stdout, all rows in ``--out``."""
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    p.add_argument("--parts", default="agree,sound,settings,stages,speed")
+    p.add_argument("--parts", default="speed,stages,sound,settings,agree",
+                   help="comma-separated, run in this order: speed, stages, sound, settings, agree, raw")
     p.add_argument("--sizes", default="3+2,16+8,32+16,64+32,128+64")
     p.add_argument("--steps", type=int, default=50)
     p.add_argument("--reps", type=int, default=2)
@@ -283,7 +427,8 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--out", default="")
     p.add_argument("--batch-div", type=int, default=1, help="divide every batch (CPU smoke tests)")
     p.add_argument("--agree-iterations", type=int, default=1)
-    p.add_argument("--sound-batch", type=int, default=1024)
+    p.add_argument("--sound-batch", type=int, default=256)
+    p.add_argument("--sound-steps", type=int, default=200, help="control steps per soundness episode")
     p.add_argument("--impl", default="warp", help="implementation measured as Warp (jax: CPU smoke test)")
     a = p.parse_args(argv)
     p_div = a.batch_div
@@ -305,6 +450,7 @@ def main(argv: list[str] | None = None) -> int:
         if a.out:
             with open(a.out, "w") as fh:
                 json.dump(_RESULTS, fh, indent=1)
+    print("\n" + summary(), flush=True)
     return 0
 
 

@@ -36,8 +36,13 @@ from swarm_bench.envs.catmouse_continuous.contact_scene import (
 )
 from swarm_bench.envs.catmouse_continuous.env import CatMouseContinuous, CatMouseContinuousConfig
 
-#: Candidate positions drawn per entity at reset (static-shape rejection sampling).
-SPAWN_CANDIDATES = 16
+#: Candidate positions drawn per entity and placement round at reset (see ``_spawn``).
+SPAWN_CANDIDATES = 8
+#: Vectorised placement rounds at reset per group (obstacles, then bodies; each round every
+#: unplaced entity proposes one of fresh draws, conflicts go to the lower index).
+SPAWN_ROUNDS = 6
+#: Further rounds with the physical clearance only (a mouse may then start near a cat).
+SPAWN_RELAXED_ROUNDS = 2
 #: Free space kept at spawn between any two entities beyond contact distance, m.
 SPAWN_GAP = 0.02
 
@@ -56,9 +61,14 @@ class CatMouseContactConfig(CatMouseContinuousConfig):
     mouse_max_force: float = param(2.5, lo=0.0, hi=1e4, doc="force bound of each mouse servo axis, N")
     contact_margin: float = param(0.01, lo=0.0, hi=1.0, doc="contacts act from this gap on, m")
     contact_timeconst: float = param(0.02, lo=1e-4, hi=1.0, doc="solref time constant of contacts, s")
+    contact_dampratio: float = param(1.0, lo=0.05, hi=10.0, doc="solref damping ratio of contacts (< 1: stiffer)")
+    contact_dmin: float = param(0.9, lo=0.0001, hi=0.9999, doc="solimp dmin: contact impedance at zero depth")
+    contact_dmax: float = param(0.95, lo=0.0001, hi=0.9999, doc="solimp dmax: contact impedance from width on")
+    contact_width: float = param(0.001, lo=0.0, hi=1.0, doc="solimp width: depth over which dmin -> dmax, m")
     contact_refsafe: bool = param(True, doc="clamp contact time constants to >= 2 physics steps")
     solver: str = param("Newton", choices=("Newton", "CG"), doc="MuJoCo constraint solver")
     iterations: int = param(1, lo=1, hi=100, doc="solver iterations per physics step")
+    ls_iterations: int = param(4, lo=1, hi=100, doc="line-search iterations per solver iteration")
     impl: str = param("auto", choices=("auto", "jax", "warp"), doc="MJX implementation; auto: by size")
     warp_max_envs: int = param(32768, lo=1, hi=1 << 22, doc="most parallel envs (sizes Warp contact buffers)")
 
@@ -71,6 +81,8 @@ class CatMouseContactConfig(CatMouseContinuousConfig):
                 f"{self.cat_radius + self.mouse_radius}: bodies do not overlap, so no smaller one catches")
         if self.obstacle_min_radius > self.obstacle_max_radius:
             raise ValueError("obstacle_min_radius must be <= obstacle_max_radius")
+        if self.contact_dmin > self.contact_dmax:
+            raise ValueError("contact_dmin must be <= contact_dmax (solimp impedance grows with depth)")
         dt = self.control_dt / self.substeps
         if dt > self.mouse_response_time:
             raise ValueError(f"control_dt/substeps={dt} s exceeds mouse_response_time="
@@ -137,9 +149,13 @@ class CatMouseContact(CatMouseContinuous):
         c, n, m, k = cfg, cfg.n_cats, cfg.n_mice, cfg.n_obstacles
         self.n_obstacles = k
         self.contact_params = ContactParams(
-            k, c.obstacle_max_radius, c.mouse_mass, c.mouse_response_time, c.mouse_max_force,
-            max(c.mouse_speed, c.mouse_wander_speed), c.contact_margin, (c.contact_timeconst, 1.0),
-            c.iterations, 4, c.solver, c.contact_refsafe)
+            n_obstacles=k, obstacle_max_radius=c.obstacle_max_radius, mouse_mass=c.mouse_mass,
+            mouse_response_time=c.mouse_response_time, mouse_max_force=c.mouse_max_force,
+            mouse_max_speed=max(c.mouse_speed, c.mouse_wander_speed), margin=c.contact_margin,
+            solref=(c.contact_timeconst, c.contact_dampratio),
+            solimp=(c.contact_dmin, c.contact_dmax, c.contact_width, 0.5, 2.0),
+            iterations=c.iterations, ls_iterations=c.ls_iterations, solver=c.solver,
+            refsafe=c.contact_refsafe)
         self.mj_model = build_contact_model(self.scene_params, self.contact_params)
         self.ids = None                     # v0's joint map does not apply (mice have actuators)
         self.impl = resolve_impl(c.impl, n + m)
@@ -150,6 +166,11 @@ class CatMouseContact(CatMouseContinuous):
         warp_kw = dict(naconmax=per_env * c.warp_max_envs, njmax=per_env) if self.impl == "warp" else {}
         model = self.mj_model if self.impl == "warp" else self.mjx_model     # Warp wants an MjModel
         self._data0 = mjx.make_data(model, impl=self.impl, **warp_kw)
+        #: Substeps as straight-line code instead of a ``fori_loop``: under Warp each mjx.step is
+        #: one FFI call, and a device loop around it costs a loop-condition round trip per
+        #: substep; under MJX-JAX a step is a large graph, so unrolling multiplies compile time.
+        #: Same result either way (bench_v1 measures both).
+        self.unroll_substeps = self.impl == "warp"
         self.radius = np.r_[np.full(n, c.cat_radius), np.full(m, c.mouse_radius)].astype(np.float32)
         self._z = body_z(self.scene_params)
         # Band of mouse centres for the evasion's wall logic: contact rests bodies ~margin off a wall.
@@ -169,7 +190,9 @@ class CatMouseContact(CatMouseContinuous):
         m, k, c = self.n_mice, self.n_obstacles, self.cfg
         key, k_rho, k_pos, k_h = jax.random.split(key, 4)
         rho = jax.random.uniform(k_rho, (k,), minval=c.obstacle_min_radius, maxval=c.obstacle_max_radius)
-        pos = _spawn(k_pos, self._clearance(rho), self._bounds(rho), c.arena_size, SPAWN_CANDIDATES)
+        pos, _ = _spawn(k_pos, self._clearance(rho), self._bounds(rho), c.arena_size,
+                        SPAWN_CANDIDATES, SPAWN_ROUNDS, self._clearance(rho, False), SPAWN_RELAXED_ROUNDS,
+                        groups=(k,))
         qpos = pos[k:].reshape(-1)
         state = CatMouseContactState(
             key, jnp.int32(0), qpos, jnp.zeros_like(qpos), jnp.zeros_like(qpos),
@@ -239,7 +262,11 @@ class CatMouseContact(CatMouseContinuous):
         """``substeps`` x ``mjx.step`` from the state's qpos/qvel/warm start and obstacles."""
         d = self._data0.replace(qpos=state.qpos, qvel=state.qvel, qacc_warmstart=state.qacc_warmstart,
                                 mocap_pos=self.mocap_pos(state), ctrl=ctrl)
-        d = jax.lax.fori_loop(0, self.cfg.substeps, lambda _, d: mjx.step(self.mjx_model, d), d)
+        if self.unroll_substeps:
+            for _ in range(self.cfg.substeps):
+                d = mjx.step(self.mjx_model, d)
+        else:
+            d = jax.lax.fori_loop(0, self.cfg.substeps, lambda _, d: mjx.step(self.mjx_model, d), d)
         return d.qpos, d.qvel, d.qacc_warmstart
 
     def mocap_pos(self, state: CatMouseContactState) -> jax.Array:
@@ -269,15 +296,17 @@ class CatMouseContact(CatMouseContinuous):
         feat = feat * seen_k[..., None]
         return jnp.concatenate([base, feat.reshape(self.num_agents, -1)], -1).astype(jnp.float32)
 
-    def _clearance(self, rho: jax.Array) -> jax.Array:
-        """``[E, E]`` least centre distance at spawn (obstacles, cats, mice), m."""
+    def _clearance(self, rho: jax.Array, catch_rule: bool = True) -> jax.Array:
+        """``[E, E]`` least centre distance at spawn (obstacles, cats, mice), m; ``catch_rule``
+        keeps mice 2 catch radii from cats (False: the physical clearance alone)."""
         c, n = self.cfg, self.num_agents
         r = jnp.asarray(self.radius)
         big = c.obstacle_max_radius
         # Body-obstacle contact distance in the plane: the sphere of radius R sits dz off it.
         bo = jnp.sqrt((r[:, None] + big) ** 2 - obstacle_dz(rho, big)[None] ** 2)        # [B, K]
         bb = r[:, None] + r[None, :]
-        cm = jnp.zeros_like(bb).at[:n, n:].set(2 * c.catch_radius).at[n:, :n].set(2 * c.catch_radius)
+        far = 2 * c.catch_radius if catch_rule else 0.0
+        cm = jnp.zeros_like(bb).at[:n, n:].set(far).at[n:, :n].set(far)
         bb = jnp.maximum(bb + c.contact_margin + SPAWN_GAP, cm)
         oo = rho[:, None] + rho[None, :] + 2 * (c.cat_radius + c.contact_margin + SPAWN_GAP)  # cats pass
         bo = bo + c.contact_margin + SPAWN_GAP
@@ -290,23 +319,60 @@ class CatMouseContact(CatMouseContinuous):
         return jnp.concatenate([wall_o, jnp.asarray(self.radius) + c.contact_margin + SPAWN_GAP])
 
 
-def _spawn(key: jax.Array, clearance: jax.Array, bound: jax.Array, arena: float,
-           candidates: int) -> jax.Array:
-    """Place entities one by one, each at the first of ``candidates`` uniform draws in
-    ``[bound, arena - bound]`` keeping ``clearance`` ``[E, E]`` (m) from every entity placed
-    before it; if no draw does (only in arenas near ``check()``'s crowding limit), the draw with
-    the largest worst-case slack. Returns ``[E, 2]`` centres, metres."""
+def _spawn(key: jax.Array, clearance: jax.Array, bound: jax.Array, arena: float, candidates: int,
+           rounds: int, relaxed: jax.Array | None = None, relaxed_rounds: int = 0,
+           groups: tuple[int, ...] = ()) -> tuple[jax.Array, jax.Array]:
+    """Non-overlapping spawn positions of ``E`` entities in a fixed number of vectorised rounds.
+
+    Entities are placed group by group (``groups``: the indices where a new group starts, e.g.
+    obstacles, then bodies), each group in ``rounds`` rounds. Every round, each unplaced entity
+    of the group draws ``candidates`` fresh uniform points in ``[bound, arena - bound]``
+    (``bound [E]``, m) and proposes the first one that keeps ``clearance`` ``[E, E]`` (m) from
+    every entity already placed; a proposal is accepted unless it lies within clearance of a
+    proposal by a lower-index entity in the same round. So accepted entities are clear of each
+    other and the lowest-index unplaced entity with a clear draw always gets in. Rounds are
+    unrolled, each a few batched ops on ``[E_group, candidates, E]`` (no scan over entities).
+    Fresh draws per round matter more than conflicts: crowded arenas run out of clear draws
+    long before they run out of rounds. Then ``relaxed_rounds`` more rounds place what is left
+    of the last group with the ``relaxed`` clearance (the physical one: no overlap, without the
+    rule keeping mice 2 catch radii from cats). An entity still unplaced after all rounds takes,
+    of all its draws, the one with the largest worst-case slack against the placed ones (never
+    needed in the tests' crowded arenas; see the task card).
+
+    Returns ``(centres [E, 2] m, placed [E] bool)``; ``placed`` is False for fallback entities.
+    """
     e = bound.shape[0]
-    u = jax.random.uniform(key, (e, candidates, 2))
-    cand = bound[:, None, None] + u * (arena - 2 * bound)[:, None, None]          # [E, C, 2]
+    if relaxed is None or relaxed_rounds == 0:
+        relaxed, relaxed_rounds = clearance, 0
+    starts = sorted({0, *(g for g in groups if 0 < g < e)})
+    spans = list(zip(starts, [*starts[1:], e]))
+    plan = [(a, b, False) for a, b in spans for _ in range(rounds)]
+    plan += [(spans[-1][0], e, True)] * relaxed_rounds
+    u = jax.random.uniform(key, (len(plan), e, candidates, 2))
+    cand = bound[None, :, None, None] + u * (arena - 2 * bound)[None, :, None, None]   # [P, E, C, 2]
+    full2, relaxed2 = clearance * clearance, relaxed * relaxed                          # squared: no sqrt
+    idx = jnp.arange(e)
 
-    def place(placed, i):
-        d = jnp.sqrt(jnp.sum((cand[i][:, None, :] - placed[None]) ** 2, -1))       # [C, E]
-        slack = jnp.where(jnp.arange(e)[None] < i, d - clearance[i][None], jnp.inf)
-        worst = jnp.min(slack, axis=1)                                              # [C]
-        ok = worst >= 0
-        pick = jnp.where(jnp.any(ok), jnp.argmax(ok), jnp.argmax(worst))
-        return placed.at[i].set(cand[i, pick]), None
+    def slack2(c, pos, placed, clear2):
+        """``[G, C]`` least (squared distance - ``clear2 [G, E]``) of draws ``c [G, C, 2]`` to
+        the placed entities (+inf when none is placed)."""
+        d2 = jnp.sum((c[:, :, None, :] - pos[None, None]) ** 2, -1)                  # [G, C, E]
+        return jnp.min(jnp.where(placed[None, None, :], d2 - clear2[:, None, :], jnp.inf), axis=2)
 
-    placed, _ = jax.lax.scan(place, jnp.zeros((e, 2)), jnp.arange(e))
-    return placed
+    pos, placed = jnp.zeros((e, 2)), jnp.zeros((e,), bool)
+    for r, (a, b, relax) in enumerate(plan):     # unrolled: a few fused ops per round, no device loop
+        clear2 = (relaxed2 if relax else full2)[a:b]                                   # [G, E]
+        if r == 0:   # nothing placed yet: every entity proposes its first draw (and XLA does
+            prop, proposing = cand[0, a:b, 0], jnp.ones((b - a,), bool)  # not fold an all-true test)
+        else:
+            ok = slack2(cand[r, a:b], pos, placed, clear2) >= 0                       # [G, C]
+            prop = cand[r, jnp.arange(a, b), jnp.argmax(ok, axis=1)]                  # first clear draw
+            proposing = ~placed[a:b] & jnp.any(ok, axis=1)
+        dp2 = jnp.sum((prop[:, None] - prop[None]) ** 2, -1)                           # [G, G]
+        lower = jnp.arange(b - a)[None, :] < jnp.arange(b - a)[:, None]
+        accept = proposing & ~jnp.any(lower & proposing[None, :] & (dp2 < clear2[:, a:b]), axis=1)
+        pos = pos.at[a:b].set(jnp.where(accept[:, None], prop, pos[a:b]))
+        placed = placed.at[a:b].set(placed[a:b] | accept)
+    allc = jnp.moveaxis(cand, 0, 1).reshape(e, len(plan) * candidates, 2)
+    best = allc[idx, jnp.argmax(slack2(allc, pos, placed, relaxed2), axis=1)]
+    return jnp.where(placed[:, None], pos, best), placed

@@ -42,8 +42,10 @@ class ContactParams:
         mouse_mass: kg; mouse_response_time: mass / kv of the velocity servo, s.
         mouse_max_force: bound on each mouse actuator's force, N.
         mouse_max_speed: ctrl range of the mouse servos, m/s.
-        margin: contact margin of every body geom, m (contacts act from this distance on).
-        solref: (timeconst s, dampratio) of every contact.
+        margin: contact margin of every body geom, m. MuJoCo (C, MJX-JAX, Warp) adds the two
+            geoms' margins: bodies rest ``2 margin`` apart, ``margin`` off a wall or obstacle.
+        solref: (timeconst s, dampratio) of every contact (bodies, walls, obstacles).
+        solimp: (dmin, dmax, width m, midpoint, power) impedance of every contact.
         iterations, ls_iterations: solver iterations; solver: "Newton" or "CG".
         refsafe: keep MuJoCo's guard that raises a contact time constant below 2 x timestep to
             2 x timestep (False: the configured solref holds, stiffer at large timesteps).
@@ -57,6 +59,7 @@ class ContactParams:
     mouse_max_speed: float = 1.5
     margin: float = 0.01
     solref: tuple[float, float] = (0.02, 1.0)
+    solimp: tuple[float, float, float, float, float] = (0.9, 0.95, 0.001, 0.5, 2.0)   # MuJoCo's default
     iterations: int = 1
     ls_iterations: int = 4
     solver: str = "Newton"
@@ -98,12 +101,14 @@ def build_contact_spec(p: SceneParams, c: ContactParams) -> mujoco.MjSpec:
         g = spec.worldbody.add_geom(name=name, type=mujoco.mjtGeom.mjGEOM_PLANE, pos=pos,
                                     quat=quat, size=[big, big, 0.1], rgba=[0, 0, 0, 0])
         g.contype, g.conaffinity, g.condim = 0, 1, 1
+        # Mixed with the body's (solmix 0.5 each): set both so a contact uses exactly these.
+        g.solref, g.solimp = list(c.solref), list(c.solimp)
     for body in spec.bodies:
         if body.name.startswith(("cat", "mouse")) and body.geoms:
             body.pos = [0.0, 0.0, z]
             geom = body.geoms[0]
             geom.contype, geom.conaffinity, geom.condim = 1, 1, 1
-            geom.margin, geom.solref = c.margin, list(c.solref)
+            geom.margin, geom.solref, geom.solimp = c.margin, list(c.solref), list(c.solimp)
             if body.name.startswith("mouse"):
                 geom.mass = c.mouse_mass
     kv = c.mouse_mass / c.mouse_response_time
@@ -122,7 +127,7 @@ def build_contact_spec(p: SceneParams, c: ContactParams) -> mujoco.MjSpec:
         g = b.add_geom(name=f"obstacle{k}/geom", type=mujoco.mjtGeom.mjGEOM_SPHERE,
                        size=[c.obstacle_max_radius, 0, 0], rgba=[0.3, 0.6, 0.3, 1])
         g.contype, g.conaffinity, g.condim = 0, 1, 1
-        g.solref = list(c.solref)
+        g.solref, g.solimp = list(c.solref), list(c.solimp)
     return spec
 
 
