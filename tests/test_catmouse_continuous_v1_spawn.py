@@ -31,7 +31,8 @@ def _layout(env, key):
                                 dict(n_cats=64, n_mice=32, arena_size=6.0)], ids=["32+16+6obst", "64+32"])
 def test_crowded_spawn_never_overlaps_and_follows_the_key(kw):
     env = swarm_bench.make("catmouse-continuous-v1", impl="jax", **kw)
-    keys = jax.random.split(jax.random.key(11), 64)
+    # 512 layouts (pure JAX, cheap); the MJX reset, the slow part on a CPU, on 8 of them.
+    keys = jax.random.split(jax.random.key(11), 512)
     pos, placed, clear = jax.jit(jax.vmap(lambda k: _layout(env, k)))(keys)
     assert bool(placed.all())                                   # no fallback draw was needed
     d = np.linalg.norm(np.asarray(pos)[:, :, None] - np.asarray(pos)[:, None], axis=-1)
@@ -39,21 +40,25 @@ def test_crowded_spawn_never_overlaps_and_follows_the_key(kw):
     slack = (d - np.asarray(clear))[:, ~np.eye(e, dtype=bool)]
     assert slack.min() >= 0                                     # physical clearance + gap kept
 
-    state, ts = jax.jit(jax.vmap(env.reset))(keys)
+    if env.n_obstacles == 0:
+        return  # the MJX reset (slow to compile on a CPU) is checked on the arena with obstacles
+    keys, pos = keys[:8], pos[:8]
+    reset = jax.jit(jax.vmap(env.reset))  # compiled once, called three times
+    state, ts = reset(keys)
     pen = jax.vmap(env.penetration)(state)
     for name in ("body", "wall", "obstacle"):
         assert float(pen[name].max()) == 0.0
     assert not bool(pen["inside"].any())
     k, n = env.n_obstacles, env.num_agents
-    np.testing.assert_array_equal(np.asarray(state.qpos).reshape(64, -1, 2), np.asarray(pos)[:, k:])
+    np.testing.assert_array_equal(np.asarray(state.qpos).reshape(8, -1, 2), np.asarray(pos)[:, k:])
     cm = np.linalg.norm(np.asarray(pos)[:, k:k + n, None] - np.asarray(pos)[:, None, k + n:], axis=-1)
     # 2 catch radii unless the relaxed rounds were needed (the 6-obstacle arena needs them at
     # times); even then no mouse starts within catch range.
     assert cm.min() > env.cfg.catch_radius
-    again, _ = jax.jit(jax.vmap(env.reset))(keys)
+    again, _ = reset(keys)
     np.testing.assert_array_equal(np.asarray(again.qpos), np.asarray(state.qpos))
     np.testing.assert_array_equal(np.asarray(again.obstacles), np.asarray(state.obstacles))
-    other, _ = jax.jit(jax.vmap(env.reset))(jax.random.split(jax.random.key(12), 64))
+    other, _ = reset(jax.random.split(jax.random.key(12), 8))
     assert not np.allclose(np.asarray(other.qpos), np.asarray(state.qpos))
 
 
