@@ -1,17 +1,21 @@
-"""Where a PPO-family update spends its time (GPU profiling aid, not part of the package).
+"""Training throughput of the PPO family: compile time, steady rate, and where an update goes.
 
-For each variant: compile time of a 10-update chunk, its steady rate (env steps per
-second over all seeds, learning included), and the same chunk split into its phases
-(rollout only, epochs only), each timed as a jitted, seed-vmapped scan whose outputs
-are consumed. Usage::
+    python -m swarm_bench.benchmarks.trainer --out trainer.json \
+        --variants "catmouse-grid/ippo,catmouse-grid/ippo:num_envs=4096;num_steps=8"
 
-    python scripts/profile_trainer.py --out prof.json [--variants catmouse-grid/ippo,catmouse-grid/ippo:num_envs=4096;num_minibatches=2]
+A variant is ``TASK/ALGO[:key=value;...]``: algorithm keys as in ``swarm-bench train``,
+``t.KEY`` a task key, ``x.deferred=true`` the rollout that runs the critic once over the
+whole rollout after the scan (:func:`swarm_bench.baselines.rollout.rollout_deferred`)
+instead of at every step. For each variant, with ``--seeds`` seeds vmapped as training
+runs them: the compile time of a ``--chunk``-update training chunk, its steady rate in
+env steps per second over all seeds *including learning* (best of 2 calls), and for the
+first ``--phases`` variants the same chunk split into its phases (rollout alone, epochs
+alone), each a jitted, seed-vmapped scan whose outputs are consumed.
 """
 
 from __future__ import annotations
 
 import argparse
-import functools
 import json
 import time
 
@@ -37,11 +41,10 @@ def _timed(fn, *args, repeats: int = 2):
 
 def profile(task: str, algo: str, task_over: dict, algo_over: dict, seeds: int, chunk: int,
             phases: bool) -> dict:
+    import swarm_bench.baselines.rollout as R
     from swarm_bench.baselines import train as T
     from swarm_bench.baselines.loss import Batch
     from swarm_bench.baselines.run import new_run
-
-    import swarm_bench.baselines.rollout as R
 
     deferred = bool(algo_over.pop("x.deferred", False))
     T.rollout = R.rollout_deferred if deferred else R.rollout  # the rollout train_update calls
@@ -53,7 +56,8 @@ def profile(task: str, algo: str, task_over: dict, algo_over: dict, seeds: int, 
     states = _block(T.vmapped_init(setup, keys))
     init_s = time.perf_counter() - t
     first, best, _ = _timed(lambda s: T.vmapped_chunk(setup, s, chunk), states)
-    row = {"task": task, "algo": algo, "deferred_values": deferred, "task_over": task_over, "algo_over": algo_over, "seeds": seeds,
+    row = {"task": task, "algo": algo, "deferred_values": deferred, "task_over": task_over,
+           "algo_over": algo_over, "seeds": seeds,
            "num_envs": setup.cfg.num_envs, "num_steps": setup.cfg.num_steps,
            "minibatches": setup.cfg.num_minibatches, "epochs": setup.cfg.update_epochs,
            "init_s": init_s, "chunk_compile_plus_run_s": first, "chunk_s": best,
@@ -105,7 +109,7 @@ def parse_variant(text: str) -> tuple[str, str, dict, dict]:
 
 
 def main() -> None:
-    p = argparse.ArgumentParser(description=__doc__)
+    p = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     p.add_argument("--variants", default="catmouse-grid/ippo")
     p.add_argument("--seeds", type=int, default=10)
     p.add_argument("--chunk", type=int, default=10)
@@ -123,12 +127,14 @@ def main() -> None:
         print(json.dumps(row), flush=True)
         if a.out:
             with open(a.out, "w") as f:
-                json.dump({"device": str(jax.devices()[0].device_kind), "jax": jax.__version__, "rows": rows}, f,
-                          indent=1)
-    print(f"{'variant':60s} {'envs':>5s} {'Msps':>7s} {'chunk s':>8s} {'roll s':>7s} {'ep s':>7s} {'compile':>8s}")
+                json.dump({"device": str(jax.devices()[0].device_kind), "jax": jax.__version__,
+                           "rows": rows}, f, indent=1)
+    head = ("variant", "envs", "Msps", "chunk s", "roll s", "ep s", "compile")
+    print(f"{head[0]:60s} " + " ".join(f"{h:>8s}" for h in head[1:]))
     for r in rows:
-        print(f"{r['variant'][:60]:60s} {r['num_envs']:5d} {r['sps_all_seeds']/1e6:7.2f} {r['chunk_s']:8.3f} "
-              f"{r.get('rollout_s', float('nan')):7.3f} {r.get('epochs_s', float('nan')):7.3f} "
+        print(f"{r['variant'][:60]:60s} {r['num_envs']:8d} {r['sps_all_seeds'] / 1e6:8.2f} "
+              f"{r['chunk_s']:8.3f} "
+              f"{r.get('rollout_s', float('nan')):8.3f} {r.get('epochs_s', float('nan')):8.3f} "
               f"{r['chunk_compile_plus_run_s'] - r['chunk_s']:8.1f}")
 
 
