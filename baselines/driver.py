@@ -12,6 +12,7 @@ from __future__ import annotations
 import contextlib
 import json
 import math
+import os
 import time
 from collections.abc import Callable
 from pathlib import Path
@@ -84,6 +85,19 @@ def _read_jsonl(path: Path) -> list[dict[str, Any]]:
 
 def _write_jsonl(path: Path, rows: list[dict[str, Any]]) -> None:
     atomic_write_text(path, "".join(json.dumps(r, allow_nan=False) + "\n" for r in rows))
+
+
+def _append_jsonl(path: Path, rows: list[dict[str, Any]]) -> None:
+    """Append ``rows`` as lines (flushed to disk).
+
+    Rewriting a whole log every chunk costs O(chunks^2): a 100M-step run's episode log
+    holds ~16k returns per chunk over ~300 chunks. A line cut short by a kill is dropped
+    by :func:`_read_jsonl`, and a resume rewrites the log from the rows it keeps.
+    """
+    with open(path, "a") as f:
+        f.write("".join(json.dumps(r, allow_nan=False) + "\n" for r in rows))
+        f.flush()
+        os.fsync(f.fileno())
 
 
 def _clean(x: float) -> float | None:
@@ -226,8 +240,14 @@ def drive(run_dir: Path, run_cfg: dict[str, Any], env, setup: Setup, state: Any,
     spu = setup.steps_per_update
     eval_every = int(run_cfg["eval_every"])
     update = int(np.asarray(state.update)[0])
-    # Episodes logged after the resumed checkpoint are recomputed: drop them.
-    episodes = [r for r in _read_jsonl(run_dir / EPISODES_FILE) if r["update"] <= update]
+    if is_writer():
+        # What was logged after the resumed checkpoint is recomputed: keep the rest (one
+        # rewrite, which also drops a line cut short by a kill), then append per chunk.
+        for name, kept in (("metrics.jsonl", rows), ("eval_history.jsonl", history),
+                           (EPISODES_FILE, [r for r in _read_jsonl(run_dir / EPISODES_FILE)
+                                            if r["update"] <= update])):
+            if (run_dir / name).exists():
+                _write_jsonl(run_dir / name, kept)
     ckpt_dir = run_dir / "checkpoints"
     title = f"{run_cfg['task_id']} {run_cfg['algo']}"
     bar = tqdm(total=total * spu, initial=update * spu, unit="step", disable=not progress,
@@ -258,9 +278,8 @@ def drive(run_dir: Path, run_cfg: dict[str, Any], env, setup: Setup, state: Any,
         rows.append(_chunk_row(metrics, update, setup, elapsed_before + time.time() - t0, sps))
         writer = is_writer()  # several hosts: only process 0 writes run files
         if writer:
-            _write_jsonl(run_dir / "metrics.jsonl", rows)
-            episodes.append(_episode_row(metrics, update))
-            _write_jsonl(run_dir / EPISODES_FILE, episodes)
+            _append_jsonl(run_dir / "metrics.jsonl", rows[-1:])
+            _append_jsonl(run_dir / EPISODES_FILE, [_episode_row(metrics, update)])
         loggers.scalars(update * spu, train_scalars(rows[-1]))
         ret = [v for v in rows[-1]["team_return"] if v is not None]
         bar.set_postfix({"return": f"{np.mean(ret):.2f}" if ret else "n/a", "sps(all seeds)": f"{sps:.3g}"})
@@ -272,10 +291,10 @@ def drive(run_dir: Path, run_cfg: dict[str, Any], env, setup: Setup, state: Any,
                                   run_cfg["eval_seed"])
             from swarm_bench.evaluation import metric_lists
 
-            for s in seeds:
-                history.append({"step": step, "seed": int(s), "metrics": metric_lists(res[s])})
+            new = [{"step": step, "seed": int(s), "metrics": metric_lists(res[s])} for s in seeds]
+            history.extend(new)
             if writer:
-                _write_jsonl(run_dir / "eval_history.jsonl", history)
+                _append_jsonl(run_dir / "eval_history.jsonl", new)
                 write_eval(run_dir, run_cfg, env, history)
             loggers.scalars(step, eval_scalars({s: metric_lists(res[s]) for s in seeds}))
             team = np.array([np.mean(res[s]["team_return"]) for s in seeds])
