@@ -77,3 +77,20 @@ def test_every_benchmark_harness_imports():
     for name in names:
         mod = importlib.import_module(f"swarm_bench.benchmarks.{name}")
         assert mod.__doc__, name
+
+
+def test_trainer_harness_times_a_chunk_and_its_phases(tmp_path, capsys):
+    import json
+
+    from swarm_bench.benchmarks.trainer import main
+
+    out = tmp_path / "trainer.json"
+    tiny = "num_envs=4;num_steps=4;num_minibatches=1;update_epochs=1;hidden_layers=1;hidden_size=8"
+    main(["--variants", f"catmouse-grid/ippo:{tiny};x.deferred=true", "--seeds", "2", "--chunk", "2",
+          "--out", str(out)])
+    (row,) = json.loads(out.read_text())["rows"]
+    assert row["deferred_values"] is True and row["num_envs"] == 4 and row["seeds"] == 2
+    # 2 updates x 4 envs x 4 steps x 2 seeds in the steady chunk time.
+    assert row["sps_all_seeds"] == pytest.approx(64 / row["chunk_s"])
+    assert 0 < row["rollout_s"] and 0 < row["epochs_s"] and row["chunk_compile_plus_run_s"] > row["chunk_s"]
+    assert "catmouse-grid/ippo" in capsys.readouterr().out

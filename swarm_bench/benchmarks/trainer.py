@@ -108,14 +108,15 @@ def parse_variant(text: str) -> tuple[str, str, dict, dict]:
     return task, algo, task_over, algo_over
 
 
-def main() -> None:
+def main(argv: list[str] | None = None) -> None:
+    """Profile every variant; print one JSON line each and a table last."""
     p = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     p.add_argument("--variants", default="catmouse-grid/ippo")
     p.add_argument("--seeds", type=int, default=10)
     p.add_argument("--chunk", type=int, default=10)
     p.add_argument("--phases", type=int, default=1, help="split the first N variants into their phases")
     p.add_argument("--out", default=None)
-    a = p.parse_args()
+    a = p.parse_args(argv)
     rows = []
     for i, v in enumerate(a.variants.split(",")):
         task, algo, to, ao = parse_variant(v)
