@@ -20,7 +20,8 @@ def _layout(env, key):
     """What reset draws, plus whether the rounds placed every entity (``placed [E]``)."""
     c = env.cfg
     _, k_rho, k_pos, _ = jax.random.split(key, 4)
-    rho = jax.random.uniform(k_rho, (env.n_obstacles,), minval=c.obstacle_min_radius, maxval=c.obstacle_max_radius)
+    rho = jax.random.uniform(k_rho, (env.n_obstacles,),
+                             minval=c.obstacle_min_radius, maxval=c.obstacle_max_radius)
     pos, placed = contact._spawn(k_pos, env._clearance(rho), env._bounds(rho), c.arena_size,
                                  contact.SPAWN_CANDIDATES, contact.SPAWN_ROUNDS, env._clearance(rho, False),
                                  contact.SPAWN_RELAXED_ROUNDS, groups=(env.n_obstacles,))

@@ -277,7 +277,8 @@ def test_the_papers_own_numbers_stand_beside_ours_in_the_report(tmp_path):
     assert "the paper's numbers" not in md.split("### catmouse-grid-v0, rules `swarm`")[1].split("###")[0]
     bad = TINY.replace('labels = ["2 mice", "3 mice"]',
                        'labels = ["2 mice", "3 mice"]\npaper_scores = { catmouse-grid = { ippo = [1.0] } }')
-    with pytest.raises(ValueError, match=r"paper_scores.catmouse-grid.ippo: expected 2 numbers, one per variant"):
+    with pytest.raises(ValueError,
+                       match=r"paper_scores.catmouse-grid.ippo: expected 2 numbers, one per variant"):
         load_plan(write(tmp_path, bad))
     bad = bad.replace("ippo = [1.0]", "mappo = [1.0, 2.0]")
     with pytest.raises(ValueError, match=r"paper_scores.catmouse-grid: unknown key 'mappo'"):

@@ -61,7 +61,7 @@ def test_csv_holds_the_training_and_evaluation_numbers(run):
     by = {}
     for s, t, v in rows:
         by.setdefault(s, {})[t] = v
-    for s, tags in by.items():
+    for _s, tags in by.items():
         if "train/reward_per_step" not in tags:
             continue
         terms = {t: v for t, v in tags.items() if t.startswith("train/reward_per_step/")}

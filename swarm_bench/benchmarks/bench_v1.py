@@ -176,7 +176,8 @@ def part_sound(a) -> None:
         for pol in (("bang", "greedy", "pile") if (n, m) == (16, 8) else ("bang",)):
             if time.time() - _T0 > a.budget_s:
                 return
-            emit(part="sound", cats=n, mice=m, **measure(v1(n, m, WARP, a.sound_batch), pol, a.sound_batch, a.sound_steps))
+            emit(part="sound", cats=n, mice=m,
+                 **measure(v1(n, m, WARP, a.sound_batch), pol, a.sound_batch, a.sound_steps))
 
 
 def _sizes(a) -> list[tuple[int, int]]:
@@ -215,7 +216,8 @@ def part_settings(a) -> None:
         if time.time() - _T0 > a.budget_s:
             return
         env = _configured(16, 8, b, kw)
-        row = dict(part="settings", settings=kw, cats=16, mice=8, batch=b, rate=env_rate(env, b, a.steps, a.reps))
+        row = dict(part="settings", settings=kw, cats=16, mice=8, batch=b,
+                   rate=env_rate(env, b, a.steps, a.reps))
         snd = measure(_configured(16, 8, a.sound_batch, kw), "bang", a.sound_batch, a.sound_steps)
         row.update({f"sound16_{k}": snd[k] for k in ("body_p999", "body_max", "wall_p999", "obstacle_p999",
                                                       "inside_or_outside", "max_kinetic_energy")})
@@ -374,12 +376,13 @@ def part_speed(a) -> None:
         for i, b in enumerate(x // DIV for x in batches):
             if time.time() - _T0 > a.budget_s:
                 return
-            one("v1-warp", n, m, b, lambda: env_rate(v1(n, m, WARP, b), b, a.steps, a.reps))
+            one("v1-warp", n, m, b, lambda n=n, m=m, b=b: env_rate(v1(n, m, WARP, b), b, a.steps, a.reps))
             if (n + m) <= 24 and i == 0:        # MJX-JAX with contacts: slow, one batch is enough
-                one("v1-jax", n, m, b, lambda: env_rate(v1(n, m, "jax", b), b, a.steps, a.reps))
-            one("v0", n, m, b, lambda: env_rate(swarm_bench.make("catmouse-continuous-v0", n_cats=n, n_mice=m),
-                                                b, a.steps, a.reps))
-            one("mpe", n, m, b, lambda: mpe_rate(n, m, b, a.steps, a.reps))
+                one("v1-jax", n, m, b, lambda n=n, m=m, b=b: env_rate(v1(n, m, "jax", b), b, a.steps, a.reps))
+            one("v0", n, m, b,
+                lambda n=n, m=m, b=b: env_rate(swarm_bench.make("catmouse-continuous-v0", n_cats=n, n_mice=m),
+                                               b, a.steps, a.reps))
+            one("mpe", n, m, b, lambda n=n, m=m, b=b: mpe_rate(n, m, b, a.steps, a.reps))
 
 
 def summary() -> str:
@@ -394,22 +397,27 @@ def summary() -> str:
     for n, m in sorted({(k[0], k[1]) for k in best}):
         w, j, v0, mpe = (best.get((n, m, who), 0.0) for who in ("v1-warp", "v1-jax", "v0", "mpe"))
         out.append(f"| {n} + {m} | {f(w)} | {f(j)} | {f(v0)} | {f(mpe)} | "
-                   f"{max(w, j) / mpe:.3f}x |" if mpe else f"| {n} + {m} | {f(w)} | {f(j)} | {f(v0)} | - | - |")
+                   f"{max(w, j) / mpe:.3f}x |" if mpe
+                   else f"| {n} + {m} | {f(w)} | {f(j)} | {f(v0)} | - | - |")
     rows = [r for r in _RESULTS if r.get("part") == "stages" and "rate" in r]
     if rows:
-        out += ["", "| stage (16 + 8) | rate |", "|---|---|"] + [f"| {r['stage']} | {f(r['rate'])} |" for r in rows]
+        out += (["", "| stage (16 + 8) | rate |", "|---|---|"]
+                + [f"| {r['stage']} | {f(r['rate'])} |" for r in rows])
     rows = [r for r in _RESULTS if r.get("part") == "settings"]
     if rows:
-        out += ["", "| setting | 16+8 rate | 16+8 body/wall p99.9 mm | 64+32 body/wall p99.9 mm |", "|---|---|---|---|"]
+        out += ["", "| setting | 16+8 rate | 16+8 body/wall p99.9 mm | 64+32 body/wall p99.9 mm |",
+                "|---|---|---|---|"]
         mm = lambda r, k: f"{1e3 * r[k]:.1f}" if k in r else "-"  # noqa: E731
         for r in rows:
-            out.append(f"| {r['settings'] or 'default'} | {f(r.get('rate', 0))} | {mm(r, 'sound16_body_p999')} / "
-                       f"{mm(r, 'sound16_wall_p999')} | {mm(r, 'sound64_body_p999')} / {mm(r, 'sound64_wall_p999')} |")
+            out.append(f"| {r['settings'] or 'default'} | {f(r.get('rate', 0))} | "
+                       f"{mm(r, 'sound16_body_p999')} / {mm(r, 'sound16_wall_p999')} | "
+                       f"{mm(r, 'sound64_body_p999')} / {mm(r, 'sound64_wall_p999')} |")
     rows = [r for r in _RESULTS if r.get("part") == "sound" and "body_p999" in r]
     if rows:
         out += ["", "| sound (defaults) | policy | body p99.9 / max mm | wall p99.9 mm | inside | max KE J |",
                 "|---|---|---|---|---|---|"]
-        out += [f"| {r['cats']} + {r['mice']} | {r['policy']} | {1e3 * r['body_p999']:.1f} / {1e3 * r['body_max']:.1f}"
+        out += [f"| {r['cats']} + {r['mice']} | {r['policy']} | "
+                f"{1e3 * r['body_p999']:.1f} / {1e3 * r['body_max']:.1f}"
                 f" | {1e3 * r['wall_p999']:.1f} | {r['inside_or_outside']} | {r['max_kinetic_energy']:.1f} |"
                 for r in rows]
     return "\n".join(out)

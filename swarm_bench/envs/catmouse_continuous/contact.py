@@ -61,9 +61,11 @@ class CatMouseContactConfig(CatMouseContinuousConfig):
     mouse_max_force: float = param(2.5, lo=0.0, hi=1e4, doc="force bound of each mouse servo axis, N")
     contact_margin: float = param(0.01, lo=0.0, hi=1.0, doc="contacts act from this gap on, m")
     contact_timeconst: float = param(0.02, lo=1e-4, hi=1.0, doc="solref time constant of contacts, s")
-    contact_dampratio: float = param(1.0, lo=0.05, hi=10.0, doc="solref damping ratio of contacts (< 1: stiffer)")
+    contact_dampratio: float = param(1.0, lo=0.05, hi=10.0,
+                                     doc="solref damping ratio of contacts (< 1: stiffer)")
     contact_dmin: float = param(0.9, lo=0.0001, hi=0.9999, doc="solimp dmin: contact impedance at zero depth")
-    contact_dmax: float = param(0.95, lo=0.0001, hi=0.9999, doc="solimp dmax: contact impedance from width on")
+    contact_dmax: float = param(0.95, lo=0.0001, hi=0.9999,
+                                doc="solimp dmax: contact impedance from width on")
     contact_width: float = param(0.001, lo=0.0, hi=1.0, doc="solimp width: depth over which dmin -> dmax, m")
     contact_refsafe: bool = param(True, doc="clamp contact time constants to >= 2 physics steps")
     solver: str = param("Newton", choices=("Newton", "CG"), doc="MuJoCo constraint solver")
@@ -345,7 +347,7 @@ def _spawn(key: jax.Array, clearance: jax.Array, bound: jax.Array, arena: float,
     if relaxed is None or relaxed_rounds == 0:
         relaxed, relaxed_rounds = clearance, 0
     starts = sorted({0, *(g for g in groups if 0 < g < e)})
-    spans = list(zip(starts, [*starts[1:], e]))
+    spans = list(zip(starts, [*starts[1:], e], strict=True))
     plan = [(a, b, False) for a, b in spans for _ in range(rounds)]
     plan += [(spans[-1][0], e, True)] * relaxed_rounds
     u = jax.random.uniform(key, (len(plan), e, candidates, 2))
