@@ -43,6 +43,8 @@ from swarm_bench.baselines.train import (
 )
 from swarm_bench.core.io import atomic_write_text
 
+#: One line per training session (a start or a resume): where its wall time went.
+TIMING_FILE = "timing.jsonl"
 #: Every training episode's team return, per seed, one JSON line per chunk (the paper's metric).
 EPISODES_FILE = "train_episodes.jsonl"
 
@@ -255,6 +257,9 @@ def drive(run_dir: Path, run_cfg: dict[str, Any], env, setup: Setup, state: Any,
     t0 = time.time()
     elapsed_before = rows[-1]["time_s"] if rows else 0.0
     first = True
+    # Where this session's wall time goes (TIMING_FILE): the first chunk's time includes
+    # compiling the training program; the evaluations include compiling the evaluator.
+    spent = {"chunk_s": [], "eval_s": 0.0, "checkpoint_s": 0.0}
     while update < total:
         n = min(chunk, total - update)
         if first:  # the first chunk compiles: say so, a silent minute looks like a hang
@@ -269,6 +274,7 @@ def drive(run_dir: Path, run_cfg: dict[str, Any], env, setup: Setup, state: Any,
             state, metrics = vmapped_chunk(setup, state, n)
             metrics = to_host(metrics)
         dt = time.time() - t
+        spent["chunk_s"].append(dt)
         if first:
             msg = f"compiled; first chunk done in {dt:.1f} s"
             bar.write(msg) if progress else log(msg)
@@ -287,8 +293,10 @@ def drive(run_dir: Path, run_cfg: dict[str, Any], env, setup: Setup, state: Any,
         crossed = (update * spu) // eval_every > (prev * spu) // eval_every
         if (crossed or update == total) and run_cfg["eval_episodes"] > 0:
             step = update * spu
+            t = time.time()
             res = evaluate_params(env, setup, to_host(state.params), seeds, run_cfg["eval_episodes"],
                                   run_cfg["eval_seed"])
+            spent["eval_s"] += time.time() - t
             from swarm_bench.evaluation import metric_lists
 
             new = [{"step": step, "seed": int(s), "metrics": metric_lists(res[s])} for s in seeds]
@@ -305,12 +313,29 @@ def drive(run_dir: Path, run_cfg: dict[str, Any], env, setup: Setup, state: Any,
                 msg += f", catch_rate {np.mean([np.mean(res[s]['catch_rate']) for s in seeds]):.3f}"
             bar.write(msg) if progress else log(msg)
         meta = checkpoint_meta(run_cfg, update)
+        t = time.time()
         host_state = to_host(state)  # every process joins the gather; process 0 writes
         if writer:
             save_checkpoint(ckpt_dir, host_state, meta)
+        spent["checkpoint_s"] += time.time() - t
         if writer and (crossed or update == total):
             from swarm_bench.baselines.curves import reference_returns
 
             plot_learning_curve(run_dir, rows, title, history, reference_returns(run_dir, run_cfg, env))
     bar.close()
+    if is_writer() and spent["chunk_s"]:
+        _append_jsonl(run_dir / TIMING_FILE, [timing_row(spent, time.time() - t0)])
     return state
+
+
+def timing_row(spent: dict[str, Any], wall_s: float) -> dict[str, Any]:
+    """One session's time split (seconds): the first chunk's surplus over the median later
+    chunk estimates compilation; the rest of the chunk time is training."""
+    chunks = spent["chunk_s"]
+    steady = float(np.median(chunks[1:])) if len(chunks) > 1 else None
+    compile_s = max(0.0, chunks[0] - steady) if steady is not None else None
+    return {"wall_s": round(wall_s, 3), "chunks": len(chunks), "first_chunk_s": round(chunks[0], 3),
+            "steady_chunk_s": None if steady is None else round(steady, 4),
+            "compile_s": None if compile_s is None else round(compile_s, 3),
+            "train_s": round(sum(chunks) - (compile_s or 0.0), 3), "eval_s": round(spent["eval_s"], 3),
+            "checkpoint_s": round(spent["checkpoint_s"], 3)}

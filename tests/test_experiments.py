@@ -159,6 +159,20 @@ def test_driver_runs_resumes_and_reports_a_two_cell_grid_on_cpu(tmp_path):
     assert main(["experiment", "report", str(out)]) == 0
     md = (out / "report" / "report.md").read_text()
     summary = json.loads((out / "report" / "summary.json").read_text())
+    # Where the time went: one timing line per training session (run b once; run a twice,
+    # started then resumed), and one session line per process of each `experiment run`.
+    timing = {rid: [json.loads(x) for x in (run_dir_of(out, rid) / "timing.jsonl").read_text().splitlines()]
+              for rid in (ra, rb)}
+    assert [len(timing[ra]), len(timing[rb])] == [2, 1]
+    for row in timing[ra] + timing[rb]:
+        assert row["train_s"] > 0 and row["eval_s"] > 0 and row["wall_s"] >= row["first_chunk_s"]
+    first_b = timing[rb][0]
+    assert first_b["chunks"] == 2 and first_b["compile_s"] == pytest.approx(
+        max(0.0, first_b["first_chunk_s"] - first_b["steady_chunk_s"]), abs=2e-3)
+    sessions = [json.loads(x)["process"] for x in (out / "sessions.jsonl").read_text().splitlines()]
+    assert sorted(sessions) == ["parent", "single", "worker", "worker"]
+    assert summary["timing"]["runs_timed"] == 2 and "## Where the time went" in md
+    assert "(2 processes)" in md and "(1 process)" in md
     assert summary["runs_done"] == summary["runs"] == 2
     rows = {r["variant"]: r for r in summary["tables"][0]["rows"]}
     # The table's IQM is recomputed here from the raw evaluation episodes of the final step.

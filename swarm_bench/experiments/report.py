@@ -198,6 +198,51 @@ def _write_png(fig, path: Path) -> None:
     atomic_write_bytes(path, buf.getvalue())
 
 
+def timing_section(out: Path, done: set[str], summary: dict[str, Any]) -> list[str]:
+    """Markdown lines: where the finished runs' time went, and each session's wall time.
+
+    Sums the runs' ``timing.jsonl`` (one line per training session; compilation is
+    estimated as the first chunk's surplus over the median later chunk). Workers run in
+    parallel, so the sums exceed the sessions' wall time.
+    """
+    from swarm_bench.baselines.driver import TIMING_FILE
+    from swarm_bench.experiments.runner import SESSIONS_NAME
+
+    keys = ("wall_s", "compile_s", "train_s", "eval_s", "checkpoint_s")
+    total = dict.fromkeys(keys, 0.0)
+    timed = 0
+    for rid in sorted(done):
+        path = run_dir_of(out, rid) / TIMING_FILE
+        if not path.is_file():
+            continue
+        timed += 1
+        for line in path.read_text().splitlines():
+            if line.strip():
+                row = json.loads(line)
+                for k in keys:
+                    total[k] += row.get(k) or 0.0
+    sessions = []
+    if (out / SESSIONS_NAME).is_file():
+        sessions = [json.loads(x) for x in (out / SESSIONS_NAME).read_text().splitlines() if x.strip()]
+    summary["timing"] = {"runs_timed": timed, **{k: round(v, 1) for k, v in total.items()},
+                         "sessions": sessions}
+    if not timed:
+        return []
+    md = ["## Where the time went", "",
+          f"Summed over the {timed} finished runs that logged it (`timing.jsonl`; compilation is the "
+          "first chunk's surplus over the median later chunk; worker processes overlap, so sums "
+          "exceed wall time):", "",
+          "| run wall | compile (training step) | training | evaluation (incl. its compile) | checkpoints |",
+          "|---|---|---|---|---|",
+          "| " + " | ".join(f"{total[k]:.0f} s" for k in keys) + " |", ""]
+    parents = [s for s in sessions if s.get("process") in ("parent", "single")]
+    if parents:
+        md += ["Sessions of `experiment run` (wall time): " + ", ".join(
+            f"{s['wall_s']:.0f} s ({s.get('workers', 1)} process{'es' if s.get('workers', 1) > 1 else ''})"
+            for s in parents), ""]
+    return md
+
+
 def write_report(out: str | Path, figures: bool = True) -> Path:
     """Write ``out/report/report.md`` (+ ``summary.json``, figures); returns the Markdown path."""
     out = Path(out)
@@ -282,6 +327,7 @@ def write_report(out: str | Path, figures: bool = True) -> Path:
                 p = "—" if r["p"] is None else f"{r['p']:.2f} [{r['ci'][0]:.2f}, {r['ci'][1]:.2f}]"
                 md.append(f"| {claim.text} | {claim.metric} | {where} | {p} | {r['verdict']} |")
         md.append("")
+    md += timing_section(out, done, summary)
     atomic_write_json(rdir / "summary.json", summary)
     path = rdir / "report.md"
     atomic_write_text(path, "\n".join(md))

@@ -33,6 +33,8 @@ from swarm_bench.experiments.spec import Cell, Plan
 from swarm_bench.experiments.workers import release, try_claim
 
 DONE_NAME = "experiment_done.json"
+#: One line per ``experiment run`` process (a single process, a worker, or the parent of workers).
+SESSIONS_NAME = "sessions.jsonl"
 
 
 def enable_compilation_cache(cache_dir: str | Path) -> Path:
@@ -48,6 +50,13 @@ def enable_compilation_cache(cache_dir: str | Path) -> Path:
     jax.config.update("jax_compilation_cache_dir", str(path))
     jax.config.update("jax_persistent_cache_min_compile_time_secs", 0.5)
     return path
+
+
+def log_session(out: str | Path, row: dict[str, Any]) -> None:
+    """Append one ``experiment run`` session's summary to ``OUT/sessions.jsonl`` (with its end time)."""
+    row = {"ended": time.strftime("%Y-%m-%dT%H:%M:%S%z"), **row}
+    with open(Path(out) / SESSIONS_NAME, "a") as f:
+        f.write(json.dumps(row) + "\n")
 
 
 def run_dir_of(out: Path, run_id: str) -> Path:
@@ -161,6 +170,8 @@ def run_plan(plan: Plan, out: str | Path, progress: bool = True, log: Callable[[
         finally:
             release(fd)
         done_steps += todo_steps[rid]
+    log_session(out, {"process": "worker" if claim else "single", "wall_s": round(time.time() - t0, 1),
+                      **counts})
     log(f"experiment: {counts['runs']} runs ({counts['skipped']} already done, {counts['resumed']} resumed, "
         f"{counts['started']} started, {counts['claimed']} left to other workers) "
         f"in {time.time() - t0:.0f} s -> {out}")

@@ -134,4 +134,9 @@ def run_workers(file: str, out: str, jobs: int, extra: Sequence[str] = (),
         raise
     for th in pumps:
         th.join(timeout=5)
-    return max(p.wait() for p in procs)
+    rc = max(p.wait() for p in procs)
+    from swarm_bench.experiments.runner import log_session
+
+    log_session(out, {"process": "parent", "workers": jobs, "wall_s": round(time.time() - t0, 1),
+                      "exit_code": rc})
+    return rc
