@@ -50,25 +50,11 @@ class EnvCarry:
 
 
 def env_step(env, policy: ActorCritic, params: dict, carry: EnvCarry) -> tuple[EnvCarry, Transition]:
-    """Act in every env with the stochastic policy, step, and record the transition."""
-    key, k_act = jax.random.split(carry.key)
-    keys = jax.random.split(k_act, carry.obs.shape[0])
-    raw, logp = jax.vmap(policy.sample, in_axes=(None, 0, 0, 0))(params, carry.obs, carry.gs, keys)
-    value = jax.vmap(policy.value, in_axes=(None, 0, 0))(params, carry.obs, carry.gs)
-    env_state, ts = env.step(carry.env_state, jax.vmap(policy.to_env)(raw))
-    final_value = jax.vmap(policy.value, in_axes=(None, 0, 0))(
-        params, ts.info["final_obs"], ts.info["final_global_state"])
-    done = jnp.logical_or(ts.terminated, ts.truncated)
-    tr = Transition(
-        obs=carry.obs, gs=carry.gs, action=raw, log_prob=logp, value=value,
-        reward=jax.vmap(policy.stream_reward)(ts.reward),
-        terminated=ts.terminated, truncated=ts.truncated, final_value=final_value,
-        episode_return=jnp.where(done, jnp.sum(ts.info["episode_return"], axis=-1), 0.0),
-        episode_length=jnp.where(done, ts.info["episode_length"], 0).astype(jnp.int32),
-        reward_terms={k: jnp.sum(v, axis=-1) for k, v in ts.info.items() if k.startswith(REWARD_TERM_PREFIX)},
-    )
-    gs = env.global_state(env_state)
-    return EnvCarry(env_state, ts.obs, gs, key), tr
+    """Act in every env with the stochastic policy, step, and record the transition (values included)."""
+    carry2, (tr, final_obs, final_gs) = _act_step(env, policy, params, carry)
+    value = jax.vmap(policy.value, in_axes=(None, 0, 0))
+    return carry2, tr.replace(value=value(params, carry.obs, carry.gs),
+                              final_value=value(params, final_obs, final_gs))
 
 
 def rollout(env, policy: ActorCritic, params: dict, carry: EnvCarry,
@@ -95,7 +81,12 @@ def values_of(policy: ActorCritic, params: dict, obs: jax.Array, gs: jax.Array) 
 
 def _act_step(env, policy: ActorCritic, params: dict,
               carry: EnvCarry) -> tuple[EnvCarry, tuple[Transition, jax.Array, jax.Array]]:
-    """:func:`env_step` without the critic: values come later, from :func:`values_of`."""
+    """Act and step once, without the critic (values zero): ``(carry, (transition, final_obs, final_gs))``.
+
+    ``final_obs`` / ``final_gs`` are the observation and global state an episode ended on
+    (the bootstrap of truncated steps); :func:`env_step` and :func:`rollout_deferred` fill
+    in the values from them.
+    """
     key, k_act = jax.random.split(carry.key)
     keys = jax.random.split(k_act, carry.obs.shape[0])
     raw, logp = jax.vmap(policy.sample, in_axes=(None, 0, 0, 0))(params, carry.obs, carry.gs, keys)
