@@ -83,7 +83,10 @@ SCRIPT = textwrap.dedent(r"""
 def four_device_result(tmp_path_factory):
     env = dict(os.environ, JAX_PLATFORMS="cpu",
                XLA_FLAGS=(os.environ.get("XLA_FLAGS", "")
-                          + " --xla_force_host_platform_device_count=4").strip())
+                          + " --xla_force_host_platform_device_count=4"
+                          # Halves the compile time that dominates this tiny run; every number
+                          # compared below comes from programs compiled the same way.
+                          + " --xla_backend_optimization_level=0").strip())
     out = tmp_path_factory.mktemp("parallel")
     proc = subprocess.run([sys.executable, "-c", SCRIPT, str(out)], env=env, capture_output=True, text=True,
                           timeout=900)
