@@ -38,7 +38,8 @@ import jax.numpy as jnp
 import numpy as np
 from flax import struct
 
-from swarm_bench.belief.fusion import pool_weights
+from swarm_bench.belief.fusion import member_weights, pool_weights
+from swarm_bench.core.components import component_max, component_sum
 from swarm_bench.core.locality import same_component, within_radius
 
 _LOGIT_CLIP = 20.0
@@ -176,6 +177,33 @@ def pool(b: CategoricalBelief, components: jax.Array, prev_components: jax.Array
     caught = jax.nn.sigmoid(jnp.einsum("ije,je->ie", w, logit))
     caught = jnp.where(caught < 1e-8, 0.0, jnp.where(caught > 1 - 1e-8, 1.0, caught))
     known = jnp.einsum("ije,je->ie", (w > 0).astype(jnp.float32), b.value_known.astype(jnp.float32)) > 0.5
+    return CategoricalBelief(prob, caught, known)
+
+
+def pool_segments(b: CategoricalBelief, components: jax.Array, prev_components: jax.Array
+                  ) -> CategoricalBelief:
+    """:func:`pool` by segment reductions over the component labels (no ``[n, n, E]`` weights):
+    ``O(n E C log n)`` for ``C`` cells. Equal to :func:`pool` up to float rounding (tested)."""
+    score = jnp.log(jnp.float32(b.prob.shape[-1])) - entropy(b.prob)      # [n, E] nats gained
+    score = jnp.where(score < 1e-5, 0.0, score)
+    w = member_weights(components, prev_components, score)                # [j, E]
+    used = w > 0                                                          # j counts for e
+    pos = b.prob > 0
+    logp = jnp.log(jnp.where(pos, b.prob, 1.0))
+    pooled_log = component_sum(w[..., None] * logp, components)
+    excluded = component_max(used[..., None] & ~pos, components)
+    pooled_log = jnp.where(excluded, -jnp.inf, pooled_log)
+    top = jnp.max(pooled_log, axis=-1, keepdims=True)
+    ok = jnp.isfinite(top)
+    geo = jnp.where(excluded, 0.0, jnp.exp(pooled_log - jnp.where(ok, top, 0.0)))
+    geo = geo / jnp.maximum(jnp.sum(geo, -1, keepdims=True), 1e-30)
+    lin = component_sum(w[..., None] * b.prob, components)
+    prob = jnp.where(ok, geo, lin)
+    p = jnp.clip(b.caught, 0.0, 1.0)
+    logit = jnp.clip(jnp.log(p) - jnp.log1p(-p), -_LOGIT_CLIP, _LOGIT_CLIP)
+    caught = jax.nn.sigmoid(component_sum(w * logit, components))
+    caught = jnp.where(caught < 1e-8, 0.0, jnp.where(caught > 1 - 1e-8, 1.0, caught))
+    known = component_max(used & b.value_known, components)
     return CategoricalBelief(prob, caught, known)
 
 

@@ -21,6 +21,7 @@ from __future__ import annotations
 import jax
 import jax.numpy as jnp
 
+from swarm_bench.core.components import component_sum, group_sizes
 from swarm_bench.core.locality import same_component
 
 
@@ -47,3 +48,22 @@ def pool_weights(components: jax.Array, prev_components: jax.Array, score: jax.A
     equal = jnp.broadcast_to(base[:, :, None], raw.shape)
     equal = equal / jnp.sum(equal, axis=1, keepdims=True)
     return jnp.where(tot > 0, raw / jnp.where(tot > 0, tot, 1.0), equal)
+
+
+def member_weights(components: jax.Array, prev_components: jax.Array, score: jax.Array) -> jax.Array:
+    """:func:`pool_weights` without the ``[n, n, E]`` tensor: ``[n, E]`` float32.
+
+    ``pool_weights(...)[i, j, e]`` is zero outside ``i``'s component and, inside it, depends
+    on ``j`` and the component only, so one weight per member suffices:
+    ``pool_weights(...)[i, j, e] == member_weights(...)[j, e]`` whenever ``j`` is in ``i``'s
+    component. Pooling is then ``component_sum(w * x, components)``
+    (:func:`swarm_bench.core.components.component_sum`): ``O(n E log n)`` work (group sizes by
+    sorting, totals by segment sums) instead of ``O(n^2 E)``. Equal to :func:`pool_weights`
+    up to float rounding (the sums run in another order; tested).
+    """
+    gs = group_sizes(components, prev_components).astype(jnp.float32)             # [n]
+    a = jnp.maximum(score, 0.0) / gs[:, None]                                      # [n, E]
+    tot = component_sum(a, components)                                             # [n, E]
+    b = 1.0 / gs
+    equal = b / component_sum(b, components)                                       # [n]
+    return jnp.where(tot > 0, a / jnp.where(tot > 0, tot, 1.0), equal[:, None])

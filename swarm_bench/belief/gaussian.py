@@ -45,7 +45,8 @@ import jax.numpy as jnp
 import numpy as np
 from flax import struct
 
-from swarm_bench.belief.fusion import pool_weights
+from swarm_bench.belief.fusion import member_weights, pool_weights
+from swarm_bench.core.components import component_sum
 from swarm_bench.core.locality import same_component, within_radius
 
 #: Mahalanobis radius squared of the 95% ellipse of a 2-D Gaussian (chi^2_2 quantile).
@@ -268,6 +269,24 @@ def pool(b: GaussianBelief, components: jax.Array, prev_components: jax.Array) -
     p = jnp.clip(b.caught, 0.0, 1.0)
     logit = jnp.clip(jnp.log(p) - jnp.log1p(-p), -_LOGIT_CLIP, _LOGIT_CLIP)
     caught = jax.nn.sigmoid(jnp.einsum("ije,je->ie", w, logit))
+    caught = jnp.where(caught < 1e-8, 0.0, jnp.where(caught > 1 - 1e-8, 1.0, caught))
+    return GaussianBelief(mean, cov, caught)
+
+
+def pool_segments(b: GaussianBelief, components: jax.Array, prev_components: jax.Array) -> GaussianBelief:
+    """:func:`pool` by segment reductions over the component labels (no ``[n, n, E]`` weights):
+    ``O(n E log n)``. Equal to :func:`pool` up to float rounding (tested)."""
+    score = 1.0 / jnp.maximum(jnp.trace(b.cov, axis1=-2, axis2=-1), 1e-12)   # [n, E]
+    w = member_weights(components, prev_components, score)              # [j, E]
+    prec = inv2(b.cov)                                                   # [j, E, 2, 2]
+    info = jnp.einsum("jeab,jeb->jea", prec, b.mean)
+    prec_i = component_sum(w[..., None, None] * prec, components)
+    info_i = component_sum(w[..., None] * info, components)
+    cov = symmetrize(inv2(prec_i))
+    mean = jnp.einsum("ieab,ieb->iea", cov, info_i)
+    p = jnp.clip(b.caught, 0.0, 1.0)
+    logit = jnp.clip(jnp.log(p) - jnp.log1p(-p), -_LOGIT_CLIP, _LOGIT_CLIP)
+    caught = jax.nn.sigmoid(component_sum(w * logit, components))
     caught = jnp.where(caught < 1e-8, 0.0, jnp.where(caught > 1 - 1e-8, 1.0, caught))
     return GaussianBelief(mean, cov, caught)
 
