@@ -1,36 +1,38 @@
-"""``learning_curve.png``: the figure of a run a researcher would show.
+"""``learning_curve.png`` of a run, and runs compared (``swarm-bench curves``).
 
-Two panels sharing the y axis (team return, summed over agents):
+Both are :func:`swarm_bench.figures.curves.sample_efficiency_figure` (the function the
+experiment report draws with too). A run's figure has two panels (team return, summed
+over agents):
 
-- **evaluation**: the deterministic evaluation return at each evaluation step, the mean
-  over seeds of each seed's mean over its episodes, with the 95% two-level bootstrap
-  interval over seeds and episodes (:func:`swarm_bench.stats.bootstrap_ci`), and the
-  random and greedy scripted policies' returns on the same evaluation keys as
-  horizontal reference lines;
-- **training**: the mean training episode return over seeds with its min-max band.
+- **evaluation**: the deterministic policy's return at each evaluation, each seed's mean
+  over its evaluation episodes, summarised over seeds by the IQM (the mean below 4
+  seeds) with its 95% bootstrap interval over seeds;
+- **training**: each seed's mean training episode return per chunk, summarised the same
+  way;
 
-The legend sits below the panels (outside the data); y-limits hold everything drawn
-except outliers (:func:`robust_ylim`), so one diverged chunk does not squash the curves. The
-figure is a :class:`matplotlib.figure.Figure` drawn with the Agg canvas directly: no
-pyplot state, and the user's matplotlib backend is never changed.
+with the random and greedy scripted policies' returns on the same evaluation keys as
+horizontal reference lines (evaluated once per run, :func:`reference_returns`). One
+legend below the panels, human tick labels (50k, 1M), y-limits that ignore outliers
+(:func:`~swarm_bench.figures.curves.robust_ylim`) but always show the references.
+Matplotlib is used through the Agg canvas only: no pyplot state, the user's backend
+never changes.
 """
 
 from __future__ import annotations
 
-import io
 import json
-import warnings
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
-from swarm_bench.core.io import atomic_write_bytes, atomic_write_json
+from swarm_bench.core.io import atomic_write_json
+from swarm_bench.figures.curves import Curve, Panel, robust_ylim, sample_efficiency_figure  # noqa: F401
+from swarm_bench.figures.style import save_figure
 
 #: Evaluation episodes per scripted reference policy (capped by the run's eval episodes).
 REFERENCE_EPISODES = 100
 REFERENCE_FILE = "reference_returns.json"
-_REF_STYLE = {"random": dict(color="0.45", ls="--"), "greedy": dict(color="0.1", ls=":")}
 
 
 def reference_returns(run_dir: Path, run_cfg: dict[str, Any], env) -> dict[str, float]:
@@ -64,115 +66,118 @@ def reference_returns(run_dir: Path, run_cfg: dict[str, Any], env) -> dict[str, 
     return out
 
 
-def _eval_series(history: list[dict[str, Any]]):
-    """``(steps [K], mean [K], lo [K], hi [K], n_seeds)`` of the evaluation history."""
-    from swarm_bench.stats import bootstrap_ci
+def eval_curve(history: list[dict[str, Any]], label: str, seeds: list[int] | None = None) -> Curve:
+    """The evaluation :class:`~swarm_bench.figures.curves.Curve` of eval_history.jsonl rows.
 
-    by_step: dict[int, dict[int, np.ndarray]] = {}
+    Each seed's value at a step is its mean team return over that evaluation's episodes;
+    ``seeds`` (default: every seed in ``history``, sorted) fixes the rows, and a step
+    some seed lacks is NaN there (the curve leaves it out).
+    """
+    by_step: dict[int, dict[int, float]] = {}
     for row in history:
-        ret = np.asarray(row["metrics"]["team_return"], np.float64)
-        by_step.setdefault(int(row["step"]), {})[int(row["seed"])] = ret
-    steps = np.array(sorted(by_step), np.float64)
-    mean, lo, hi = [], [], []
-    for s in sorted(by_step):
-        per_seed = [by_step[s][k] for k in sorted(by_step[s])]
-        mean.append(float(np.mean([v.mean() for v in per_seed])))
-        a, b = bootstrap_ci(per_seed, "mean", n_boot=1000, seed=0)
-        lo.append(a)
-        hi.append(b)
-    n_seeds = max((len(v) for v in by_step.values()), default=0)
-    return steps, np.array(mean), np.array(lo), np.array(hi), n_seeds
+        by_step.setdefault(int(row["step"]), {})[int(row["seed"])] = float(
+            np.mean(np.asarray(row["metrics"]["team_return"], np.float64)))
+    seeds = sorted({s for v in by_step.values() for s in v}) if seeds is None else [int(s) for s in seeds]
+    steps = sorted(by_step)
+    vals = np.array([[by_step[t].get(s, np.nan) for t in steps] for s in seeds], np.float64)
+    return Curve(label, np.array(steps, np.float64), vals.reshape(len(seeds), len(steps)))
 
 
-def _train_series(rows: list[dict[str, Any]]):
-    """``(steps [C], mean [C], lo [C], hi [C], n_seeds)`` of the per-chunk training returns."""
+def train_curve(rows: list[dict[str, Any]], label: str) -> Curve:
+    """The training :class:`~swarm_bench.figures.curves.Curve` of metrics.jsonl rows: each
+    seed's mean training episode return per chunk (NaN where no episode ended)."""
     x = np.array([r["env_steps"] for r in rows], np.float64)
     y = np.array([[np.nan if v is None else v for v in r["team_return"]] for r in rows], np.float64)
-    if y.size == 0:
-        return x, y, y, y, 0
-    with warnings.catch_warnings():  # chunks where no episode ended are all-NaN
-        warnings.simplefilter("ignore", RuntimeWarning)
-        return x, np.nanmean(y, 1), np.nanmin(y, 1), np.nanmax(y, 1), y.shape[1]
-
-
-def robust_ylim(values: list[np.ndarray], always: list[float] = (), pad: float = 0.08
-                ) -> tuple[float, float] | None:
-    """``(low, high)`` holding the finite ``values`` except outliers (beyond 3 interquartile
-    ranges from the quartiles), widened to hold every value of ``always`` (reference
-    lines), padded by ``pad`` of the range (``None`` when nothing is finite)."""
-    v = np.concatenate([np.ravel(np.asarray(a, np.float64)) for a in values]) if values else np.array([])
-    v = v[np.isfinite(v)]
-    keep = [float(a) for a in always if np.isfinite(a)]
-    if v.size == 0 and not keep:
-        return None
-    if v.size:
-        q1, q3 = np.percentile(v, [25, 75])
-        iqr = q3 - q1
-        v = v[(v >= q1 - 3 * iqr) & (v <= q3 + 3 * iqr)]
-    lo, hi = min([v.min(initial=np.inf), *keep]), max([v.max(initial=-np.inf), *keep])
-    span = max(hi - lo, 1e-6 * max(1.0, abs(hi)), 1e-9)
-    return float(lo - pad * span), float(hi + pad * span)
+    n_seeds = y.shape[1] if y.ndim == 2 else 0
+    return Curve(label, x, y.T.reshape(n_seeds, len(rows)))
 
 
 def learning_curve_figure(rows: list[dict[str, Any]], history: list[dict[str, Any]],
-                          references: dict[str, float], title: str):
+                          references: dict[str, float], title: str, estimator: str = "iqm"):
     """The learning-curve :class:`~matplotlib.figure.Figure` (module docstring).
 
     ``rows``: metrics.jsonl rows (``env_steps``, per-seed ``team_return``); ``history``:
     eval_history.jsonl rows (``step``, ``seed``, ``metrics.team_return`` per episode);
-    ``references``: ``{policy name: mean team return}``.
+    ``references``: ``{policy name: mean team return}``. Two panels of
+    :func:`~swarm_bench.figures.curves.sample_efficiency_figure`: evaluation, training.
     """
-    from matplotlib.figure import Figure
-
-    fig = Figure(figsize=(10, 4.2), dpi=100)
-    ax_e, ax_t = fig.subplots(1, 2, sharey=True)
-    drawn = []
-    es, em, elo, ehi, ne = _eval_series(history)
-    if len(es):
-        ax_e.plot(es, em, marker="o", ms=3, color="C0", label=f"evaluation, mean over {ne} seed(s)")
-        ax_e.fill_between(es, elo, ehi, color="C0", alpha=0.25,
-                          label="95% bootstrap interval (seeds, episodes)")
-        drawn += [em, elo, ehi]
-    else:
-        ax_e.text(0.5, 0.5, "no evaluation yet", transform=ax_e.transAxes, ha="center", va="center")
-    ts, tm, tlo, thi, nt = _train_series(rows)
-    if nt:
-        ax_t.plot(ts, tm, color="C1", label=f"training, mean over {nt} seed(s)")
-        ax_t.fill_between(ts, tlo, thi, color="C1", alpha=0.25, label="training min-max over seeds")
-        drawn += [tm]  # the band's extremes are the outliers robust limits should ignore
-    for name, value in sorted(references.items()):
-        for ax in (ax_e, ax_t):
-            ax.axhline(value, lw=1.2, **_REF_STYLE.get(name, {}),
-                       label=f"{name} policy" if ax is ax_e else None)
-    lim = robust_ylim(drawn, list(references.values()))
-    if lim is not None:
-        ax_e.set_ylim(*lim)
-    ax_e.set_title("evaluation (deterministic policy)")
-    ax_t.set_title("training episodes")
-    ax_e.set_ylabel("team return (sum over agents)")
-    for ax in (ax_e, ax_t):
-        ax.set_xlabel("env steps per seed")
-        ax.grid(alpha=0.3)
-    fig.suptitle(title)
-    handles, labels = [], []
-    for ax in (ax_e, ax_t):
-        h, la = ax.get_legend_handles_labels()
-        handles += h
-        labels += la
-    fig.legend(handles, labels, loc="lower center", ncol=3, frameon=False, fontsize=8)
-    fig.subplots_adjust(left=0.08, right=0.98, top=0.86, bottom=0.27, wspace=0.06)
-    return fig
+    panels = [Panel("evaluation (deterministic policy)", [eval_curve(history, "evaluation")], references),
+              Panel("training episodes (stochastic policy)", [train_curve(rows, "training")], references)]
+    return sample_efficiency_figure(panels, title=title, estimator=estimator,
+                                    ylabel="team return (sum over agents)", panel_size=(3.6, 2.6))
 
 
 def write_learning_curve(run_dir: Path, rows: list[dict[str, Any]], history: list[dict[str, Any]],
                          references: dict[str, float], title: str) -> Path:
     """Draw :func:`learning_curve_figure` and write it atomically to ``run_dir/learning_curve.png``."""
-    from matplotlib.backends.backend_agg import FigureCanvasAgg
-
-    fig = learning_curve_figure(rows, history, references, title)
-    FigureCanvasAgg(fig)
-    buf = io.BytesIO()
-    fig.savefig(buf, format="png")
     path = Path(run_dir) / "learning_curve.png"
-    atomic_write_bytes(path, buf.getvalue())
+    save_figure(learning_curve_figure(rows, history, references, title), path)
     return path
+
+
+def _read_jsonl(path: Path) -> list[dict[str, Any]]:
+    if not path.is_file():
+        return []
+    return [json.loads(x) for x in path.read_text().splitlines() if x.strip()]
+
+
+def run_curve(run_dir: str | Path, label: str | None = None) -> tuple[Curve, dict[str, Any]]:
+    """``(evaluation curve, info)`` of a run directory of ``swarm-bench train``.
+
+    ``info``: ``task_id``, ``algo``, ``task_config_hash``, ``references`` (the cached
+    random/greedy returns, ``{}`` when absent). The label defaults to ``"<algo>
+    (<run dir name>)"``. ``ValueError`` names a directory that is not a run or has not
+    evaluated yet.
+    """
+    d = Path(run_dir)
+    try:
+        cfg = json.loads((d / "config.json").read_text())
+    except (OSError, ValueError):
+        raise ValueError(f"{d} is not a run directory (no readable config.json); give the --out DIR of "
+                         "'swarm-bench train'") from None
+    history = _read_jsonl(d / "eval_history.jsonl")
+    if not history:
+        raise ValueError(f"{d} has no evaluation yet (eval_history.jsonl); train it with eval_episodes > 0")
+    refs = {}
+    try:
+        refs = {k: float(v) for k, v in json.loads((d / REFERENCE_FILE).read_text())["team_return"].items()}
+    except (OSError, ValueError, KeyError, AttributeError, TypeError):
+        pass  # no reference lines then
+    label = label or f"{cfg.get('algo', '?')} ({d.resolve().name})"
+    info = {"task_id": cfg.get("task_id"), "algo": cfg.get("algo"),
+            "task_config_hash": cfg.get("task_config_hash"), "references": refs}
+    return eval_curve(history, label, cfg.get("seeds")), info
+
+
+def comparison_figure(run_dirs: list[str | Path], labels: list[str] | None = None, estimator: str = "iqm",
+                      title: str | None = None):
+    """One panel, one evaluation curve per run (``swarm-bench curves``).
+
+    Reference lines are drawn when every run has the same task configuration (the same
+    greedy and random returns hold for all of them). ``labels`` (one per run) replace
+    the default ``"<algo> (<dir>)"``; duplicate labels are an error (colours follow labels).
+    """
+    if not run_dirs:
+        raise ValueError("give at least one run directory")
+    if labels is not None and len(labels) != len(run_dirs):
+        raise ValueError(f"{len(labels)} labels for {len(run_dirs)} run directories; give one label per run")
+    got = [run_curve(d, None if labels is None else labels[i]) for i, d in enumerate(run_dirs)]
+    names = [c.label for c, _ in got]
+    dup = sorted({n for n in names if names.count(n) > 1})
+    if dup:
+        raise ValueError(f"two runs have the label {dup[0]!r}; pass --label NAME once per run to tell "
+                         "them apart")
+    same_task = len({i["task_config_hash"] for _, i in got}) == 1
+    refs = got[0][1]["references"] if same_task else {}
+    tasks = sorted({str(i["task_id"]) for _, i in got})
+    note = "" if same_task else " (task configurations differ: no reference lines)"
+    panel = Panel(", ".join(tasks) + note, [c for c, _ in got], refs)
+    return sample_efficiency_figure([panel], title=title, estimator=estimator,
+                                    ylabel="evaluation team return", panel_size=(4.6, 3.0))
+
+
+def write_comparison(run_dirs: list[str | Path], out: str | Path, labels: list[str] | None = None,
+                     estimator: str = "iqm", title: str | None = None) -> list[Path]:
+    """Draw :func:`comparison_figure` to ``out`` (``.png``, ``.svg`` or ``.pdf``, or a stem
+    for all three); returns the paths written."""
+    return save_figure(comparison_figure(run_dirs, labels, estimator, title), out)

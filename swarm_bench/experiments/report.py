@@ -16,21 +16,24 @@ stratified-bootstrap interval** (:func:`swarm_bench.stats.aggregate_iqm_ci`, one
 column), and each claim "X beats Y" the **probability of improvement** P(X > Y) with its
 95% interval (:func:`swarm_bench.stats.average_probability_of_improvement_ci`). A claim
 *holds* where the interval lies above 0.5, is *reversed* where it lies below 0.5, and is
-*not settled* otherwise. Writes ``DIR/report/report.md``, ``DIR/report/summary.json`` and
-one learning-curve figure per (experiment, task, rule set) under ``DIR/report/figures/``.
-Cells not finished yet are reported as missing, never guessed.
+*not settled* otherwise. Writes ``DIR/report/report.md``, ``DIR/report/summary.json`` and,
+per experiment, under ``DIR/report/figures/`` as PNG, SVG and PDF
+(:mod:`swarm_bench.experiments.figures`): ``<experiment>-curves`` (one panel per setting,
+one learning curve per algorithm, like the paper's Figures 4-8) and
+``<experiment>-aggregate`` (IQM, probability of improvement and performance profiles of
+the normalised final scores over the experiment's settings). Cells not finished yet are
+reported as missing, never guessed.
 """
 
 from __future__ import annotations
 
-import io
 import json
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
-from swarm_bench.core.io import atomic_write_bytes, atomic_write_json, atomic_write_text
+from swarm_bench.core.io import atomic_write_json, atomic_write_text
 from swarm_bench.experiments.runner import run_dir_of, status
 from swarm_bench.experiments.spec import Cell, Claim, Plan, plan_from_json
 
@@ -156,46 +159,84 @@ def claim_rows(plan: Plan, claim: Claim, scores: dict[tuple[str, str], np.ndarra
     return rows
 
 
-def curve_figure(series: dict[str, list[tuple[str, np.ndarray, np.ndarray]]], title: str):
-    """A :class:`matplotlib.figure.Figure`: one panel per variant, one line per algorithm.
+def _references(run_dir: Path) -> dict[str, float]:
+    """The run's cached random/greedy team returns (``reference_returns.json``), ``{}`` if absent."""
+    from swarm_bench.baselines.curves import REFERENCE_FILE
 
-    ``series[variant] = [(algo, steps [K], per_seed [n_seeds, K]), ...]``; each line is the
-    IQM over seeds at every evaluation with its 95% stratified-bootstrap band.
-    """
-    from matplotlib.figure import Figure
-
-    n = max(1, len(series))
-    width = 3.6 * n + 1.2  # inches: 1.2 for the axis labels and margins
-    fig = Figure(figsize=(width, 4.0), dpi=100)
-    axes = np.atleast_1d(fig.subplots(1, n, sharey=True, squeeze=False)[0])
-    for ax, (variant, lines) in zip(axes, series.items(), strict=False):
-        for j, (algo, steps, vals) in enumerate(lines):
-            if vals.shape[1] == 0:
-                continue
-            stats = [_iqm_ci(vals[:, k], _CURVE_BOOT) for k in range(vals.shape[1])]
-            mid = [s["iqm"] for s in stats]
-            ax.plot(steps, mid, color=f"C{j}", label=f"{algo} ({vals.shape[0]} seeds)")
-            ax.fill_between(steps, [s["ci"][0] for s in stats], [s["ci"][1] for s in stats],
-                            color=f"C{j}", alpha=0.2)
-        ax.set_title(variant, fontsize=10)
-        ax.set_xlabel("env steps per seed")
-        ax.grid(alpha=0.3)
-    axes[0].set_ylabel("team return (IQM, 95% CI)")
-    handles, labels = axes[0].get_legend_handles_labels()
-    if handles:
-        fig.legend(handles, labels, loc="lower center", ncol=min(3, len(handles)), frameon=False, fontsize=8)
-    fig.suptitle(title, fontsize=11)
-    fig.subplots_adjust(left=0.9 / width, right=1 - 0.15 / width, top=0.85, bottom=0.3, wspace=0.08)
-    return fig
+    try:
+        refs = json.loads((run_dir / REFERENCE_FILE).read_text())["team_return"]
+        return {str(k): float(v) for k, v in refs.items()}
+    except (OSError, ValueError, KeyError, TypeError, AttributeError):
+        return {}
 
 
-def _write_png(fig, path: Path) -> None:
-    from matplotlib.backends.backend_agg import FigureCanvasAgg
+def _setting_title(task: str, rules: str, variant: str, several: bool) -> str:
+    return f"{variant}\n{task}, {rules}" if several else variant
 
-    FigureCanvasAgg(fig)
-    buf = io.BytesIO()
-    fig.savefig(buf, format="png")
-    atomic_write_bytes(path, buf.getvalue())
+
+def experiment_panels(out: Path, plan: Plan, exp, done: set[str]) -> list:
+    """The panels of ``exp``'s figure: one per (task, rule set, variant), rows by task and
+    rule set, one curve per algorithm with a finished run."""
+    from swarm_bench.figures.curves import Curve, Panel
+
+    tasks = sorted({c.task for c in plan.cells if c.experiment == exp.name})
+    combos = [(t, r) for t in tasks for r in exp.rules]
+    cells = {(c.task, c.rules, c.variant, c.algo): c for c in plan.cells if c.experiment == exp.name}
+    panels = []
+    for task, rules in combos:
+        for v in exp.variants:
+            curves, refs = [], {}
+            for a in exp.algorithms:
+                cell = cells.get((task, rules, v, a))
+                if cell is None or cell.run_id not in done:
+                    continue
+                d = run_dir_of(out, cell.run_id)
+                steps, vals = eval_curves(d)
+                curves.append(Curve(a, steps, vals))
+                refs = refs or _references(d)
+            panels.append(Panel(_setting_title(task, rules, v, len(combos) > 1), curves, refs))
+    return panels
+
+
+def normalised_scores(out: Path, plan: Plan, exp, done: set[str], scores: dict[tuple[str, str], np.ndarray]
+                      ) -> tuple[dict[str, np.ndarray], list[str]]:
+    """``({algo: [n_seeds, n_settings]}, setting names)``: final scores normalised by the
+    run's scripted references, 0 = the worse and 1 = the better of the random and greedy
+    returns (greedy is not always the better one), on the settings every algorithm finished."""
+    from swarm_bench import stats
+
+    cells = {(c.task, c.rules, c.variant, c.algo): c for c in plan.cells if c.experiment == exp.name}
+    settings = sorted({k[:3] for k in cells}, key=lambda k: (k[0], exp.rules.index(k[1]),
+                                                              exp.variants.index(k[2])))
+    cols: dict[str, list[np.ndarray]] = {a: [] for a in exp.algorithms}
+    names = []
+    for task, rules, v in settings:
+        runs = [cells.get((task, rules, v, a)) for a in exp.algorithms]
+        if any(c is None or c.run_id not in done or (c.run_id, "final") not in scores for c in runs):
+            continue
+        refs = _references(run_dir_of(out, runs[0].run_id))
+        if "random" not in refs or "greedy" not in refs or not abs(refs["greedy"] - refs["random"]) > 1e-9:
+            continue
+        lo, hi = sorted((refs["random"], refs["greedy"]))
+        if len({scores[(c.run_id, "final")].size for c in runs}) != 1:
+            continue  # seeds differ between algorithms: not one score matrix
+        for a, c in zip(exp.algorithms, runs, strict=True):
+            cols[a].append(np.asarray(stats.normalise(scores[(c.run_id, "final")], lo, hi)))
+        names.append(f"{task}, {rules}, {v}")
+    if not names:
+        return {}, []
+    return {a: np.stack(v, axis=1) for a, v in cols.items()}, names
+
+
+def _save(fig, stem: Path) -> list[Path]:
+    from swarm_bench.figures.style import save_figure
+
+    return save_figure(fig, stem)
+
+
+def _figure_lines(exp_name: str, what: str, alt: str) -> list[str]:
+    base = f"figures/{exp_name}-{what}"
+    return [f"![{alt}]({base}.png)", "", f"Vector: [{base}.svg]({base}.svg), [{base}.pdf]({base}.pdf)", ""]
 
 
 def timing_section(out: Path, done: set[str], summary: dict[str, Any]) -> list[str]:
@@ -211,6 +252,9 @@ def timing_section(out: Path, done: set[str], summary: dict[str, Any]) -> list[s
     keys = ("wall_s", "compile_s", "train_s", "eval_s", "checkpoint_s")
     total = dict.fromkeys(keys, 0.0)
     timed = 0
+    # A session of one chunk has no later chunk to subtract (compile_s is None): its
+    # compile time is inside its first chunk, counted apart as an upper bound.
+    one_chunk = {"sessions": 0, "first_chunk_s": 0.0}
     for rid in sorted(done):
         path = run_dir_of(out, rid) / TIMING_FILE
         if not path.is_file():
@@ -221,10 +265,16 @@ def timing_section(out: Path, done: set[str], summary: dict[str, Any]) -> list[s
                 row = json.loads(line)
                 for k in keys:
                     total[k] += row.get(k) or 0.0
+                if row.get("compile_s") is None:
+                    one_chunk["sessions"] += 1
+                    one_chunk["first_chunk_s"] += row.get("first_chunk_s") or 0.0
+                    total["train_s"] -= row.get("first_chunk_s") or 0.0
     sessions = []
     if (out / SESSIONS_NAME).is_file():
         sessions = [json.loads(x) for x in (out / SESSIONS_NAME).read_text().splitlines() if x.strip()]
     summary["timing"] = {"runs_timed": timed, **{k: round(v, 1) for k, v in total.items()},
+                         "one_chunk_sessions": one_chunk["sessions"],
+                         "one_chunk_first_chunk_s": round(one_chunk["first_chunk_s"], 1),
                          "sessions": sessions}
     if not timed:
         return []
@@ -234,13 +284,57 @@ def timing_section(out: Path, done: set[str], summary: dict[str, Any]) -> list[s
           "exceed wall time):", "",
           "| run wall | compile (training step) | training | evaluation (incl. its compile) | checkpoints |",
           "|---|---|---|---|---|",
-          "| " + " | ".join(f"{total[k]:.0f} s" for k in keys) + " |", ""]
+          "| " + " | ".join(f"{total[k]:.1f} s" for k in keys) + " |", ""]
+    if one_chunk["sessions"]:
+        md += [f"{one_chunk['sessions']} training session(s) ran a single chunk, so their compile time "
+               f"cannot be told apart from training: their first chunks ({one_chunk['first_chunk_s']:.1f} s, "
+               "compile included) are in neither column. Give them several chunks (`chunk_updates` below "
+               "the run's update count) to measure it.", ""]
     parents = [s for s in sessions if s.get("process") in ("parent", "single")]
     if parents:
         md += ["Sessions of `experiment run` (wall time): " + ", ".join(
             f"{s['wall_s']:.0f} s ({s.get('workers', 1)} process{'es' if s.get('workers', 1) > 1 else ''})"
             for s in parents), ""]
     return md
+
+
+def _experiment_figures(out: Path, plan: Plan, exp, done: set[str], scores: dict[tuple[str, str], np.ndarray],
+                        rdir: Path, figures: bool, summary: dict[str, Any]) -> list[str]:
+    """Markdown of one experiment's figures (panel grid, aggregates); writes them when ``figures``.
+
+    The aggregates' numbers go to ``summary["aggregates"][exp.name]`` either way.
+    """
+    from swarm_bench.experiments.figures import aggregate_figure, aggregate_stats, experiment_curves_figure
+
+    md: list[str] = ["### Figures", ""]
+    panels = experiment_panels(out, plan, exp, done)
+    if figures and any(p.curves for p in panels):
+        title = exp.title + (f" ({exp.paper})" if exp.paper else "")
+        fig = experiment_curves_figure(panels, len(exp.variants), title)
+        _save(fig, rdir / "figures" / f"{exp.name}-curves")
+        md += ["Learning curves (one panel per setting, one curve per algorithm: IQM over seeds of the "
+               "evaluation team return with its 95% bootstrap interval; dashed: greedy, dotted: random):", ""]
+        md += _figure_lines(exp.name, "curves", f"{exp.title}: learning curves")
+    norm, names = normalised_scores(out, plan, exp, done, scores)
+    if norm:
+        agg = aggregate_stats(norm)
+        summary.setdefault("aggregates", {})[exp.name] = {"settings": names, **agg}
+        md += [f"Aggregate over {len(names)} settings (final policy, normalised per setting: 0 = the worse, "
+               "1 = the better of the random and greedy policies; IQM over all seed x setting scores, 95% "
+               "stratified-bootstrap interval):", "",
+               "| algorithm | IQM of normalised score |", "|---|---|"]
+        md += [f"| {a} | {r['iqm']:.2f} [{r['ci'][0]:.2f}, {r['ci'][1]:.2f}] |"
+               for a, r in agg["iqm"].items()]
+        md.append("")
+        if figures:
+            seeds = {a: int(v.shape[0]) for a, v in norm.items()}
+            fig = aggregate_figure(agg, f"{exp.title}: aggregates over {len(names)} settings", len(names),
+                                   seeds)
+            _save(fig, rdir / "figures" / f"{exp.name}-aggregate")
+            md += _figure_lines(exp.name, "aggregate",
+                                f"{exp.title}: aggregate IQM, probability of improvement, "
+                                "performance profiles")
+    return md if len(md) > 2 else []
 
 
 def write_report(out: str | Path, figures: bool = True) -> Path:
@@ -300,18 +394,8 @@ def write_report(out: str | Path, figures: bool = True) -> Path:
                         md.append("")
                         for row in table["rows"]:
                             row["paper"] = paper[(row["variant"], row["algo"])]
-                series: dict[str, list] = {}
-                for v in exp.variants:
-                    for a in exp.algorithms:
-                        rid = cells[(v, a)].run_id
-                        if rid in done:
-                            series.setdefault(v, []).append((a, *eval_curves(run_dir_of(out, rid))))
-                if figures and series:
-                    name = f"{exp.name}-{task}-{rules}.png"
-                    fig = curve_figure(series, f"{exp.title}: {task}, rules {rules}")
-                    _write_png(fig, rdir / "figures" / name)
-                    md += [f"![{exp.title}, {task}, {rules}](figures/{name})", ""]
                 summary["tables"].append(table)
+        md += _experiment_figures(out, plan, exp, done, scores, rdir, figures, summary)
     if plan.claims:
         md += ["## Claims", "",
                "P(X > Y): probability that a run of X scores above a run of Y [95% stratified-bootstrap "

@@ -45,7 +45,8 @@ class HostTrajectory:
     ``team_return [T]`` (NaN when no rewards were given), ``qpos [T, nq]`` (MuJoCo tasks)
     and ``belief`` (the belief pytree with a leading ``T``, belief-wrapped envs), and
     ``mocap_pos [T, nmocap, 3]`` for MuJoCo tasks whose env implements
-    ``mocap_pos(state)`` (bodies placed per episode, e.g. obstacles).
+    ``mocap_pos(state)`` (bodies placed per episode, e.g. obstacles), and ``obstacles
+    [T, K, 3]`` (x, y, footprint radius; m) for tasks whose state has obstacles.
     """
 
     t: np.ndarray
@@ -59,6 +60,7 @@ class HostTrajectory:
     qpos: np.ndarray | None = None
     belief: Any = None
     mocap_pos: np.ndarray | None = None
+    obstacles: np.ndarray | None = None
 
 
 def is_belief_env(env) -> bool:
@@ -142,10 +144,11 @@ def to_host(env, states, rewards=None) -> tuple[HostTrajectory, bool]:
     inner = traj.inner if is_belief_env(env) else traj
     qpos = np.asarray(jax.device_get(inner.qpos)) if hasattr(inner, "qpos") else None
     belief = jax.device_get(traj.belief.b) if is_belief_env(env) else None
+    obstacles = np.asarray(jax.device_get(inner.obstacles)) if hasattr(inner, "obstacles") else None
     host = HostTrajectory(t, np.asarray(view.agent_pos), np.asarray(view.target_pos),
                           np.asarray(view.target_active, bool), np.asarray(view.target_value),
                           np.asarray(comm, bool), np.asarray(comps), team_returns(t, rewards), qpos, belief,
-                          None if mocap is None else np.asarray(mocap))
+                          None if mocap is None else np.asarray(mocap), obstacles)
     return host, single
 
 
