@@ -4,8 +4,11 @@ Per frame the trajectory's ``qpos`` is copied into an ``MjData`` of a private co
 ``env.mj_model``, MuJoCo builds the scene, and the overlays are appended to that scene as
 user geoms before ``mjr_render``: each cat's observation disc and communication links in
 its component's colour, agent ids as geom labels; caught mice are greyed through the
-copy's ``geom_rgba``. The discs' outlines are drawn on the image afterwards with Pillow
-(a ring of 48 MuJoCo capsules per cat made a frame 4x slower in software GL). The top
+copy's ``geom_rgba``. The discs' outlines, each cat's communication range (a dashed ring:
+it can differ from the observation radius) and a cross on every caught mouse are drawn
+on the image afterwards with Pillow (a ring of 48 MuJoCo capsules per cat made a frame 4x
+slower in software GL). Paper style: the copy's floor is a plain light plane (no
+checker texture) and its walls solid near-black edges. The top
 camera is switched to an orthographic view matching
 :class:`~swarm_bench.rendering.draw.ArenaMap`, so a metre maps to the same pixels in every
 frame, in these outlines and in the belief panel.
@@ -24,6 +27,11 @@ from swarm_bench.rendering.draw import CAUGHT, ArenaMap, component_colours
 
 #: Height (m) of the flat overlays above the floor, below every body's top.
 _OVERLAY_Z = 0.004
+#: Paper-style floor and wall colours (RGBA 0-1; the lights scale them).
+_FLOOR_RGBA = (1.0, 1.0, 1.0, 1.0)
+_WALL_RGBA = (0.08, 0.08, 0.08, 1.0)
+#: Dashes per communication ring.
+_DASHES = 36
 
 
 class ArenaRenderer:
@@ -47,8 +55,15 @@ class ArenaRenderer:
         m.cam_projection[cam] = mujoco.mjtProjection.mjPROJ_ORTHOGRAPHIC
         m.cam_fovy[cam] = self.map.extent  # orthographic: the view's height in metres
         m.cam_pos[cam][:2] = self.map.world / 2
-        m.vis.headlight.diffuse[:] = 0.5   # the default head light washes out the floor's checker
+        m.vis.headlight.diffuse[:] = 0.5
         m.vis.headlight.ambient[:] = 0.3
+        m.vis.headlight.specular[:] = 0.0  # no highlights: flat colours read as in a figure
+        m.light_specular[:] = 0.0
+        for g in range(m.ngeom):  # paper style: plain floor, walls as solid dark edges
+            name = mujoco.mj_id2name(m, mujoco.mjtObj.mjOBJ_GEOM, g) or ""
+            if name == "floor" or name.startswith("wall"):
+                m.geom_matid[g] = -1
+                m.geom_rgba[g] = _FLOOR_RGBA if name == "floor" else _WALL_RGBA
         self.model = m
         self.data = mujoco.MjData(m)
         self._mouse_geoms = np.array([mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_GEOM, f"mouse{k}/body")
@@ -86,7 +101,8 @@ class ArenaRenderer:
             pass
 
     def frame(self, qpos: np.ndarray, agent_pos: np.ndarray, target_active: np.ndarray,
-              comm: np.ndarray, components: np.ndarray, mocap_pos: np.ndarray | None = None) -> np.ndarray:
+              comm: np.ndarray, components: np.ndarray, mocap_pos: np.ndarray | None = None,
+              target_pos: np.ndarray | None = None) -> np.ndarray:
         """``[size, size, 3]`` uint8 image of one state.
 
         Args:
@@ -97,6 +113,7 @@ class ArenaRenderer:
             components: ``[n]`` int component labels.
             mocap_pos: ``[nmocap, 3]`` positions of the scene's mocap bodies (m), from the
                 env's optional ``mocap_pos(state)``; None leaves the model's defaults.
+            target_pos: ``[n_mice, 2]`` mouse positions (m): caught ones get a cross.
         """
         m, d = self.model, self.data
         self._ctx.make_current()
@@ -114,19 +131,36 @@ class ArenaRenderer:
         self._overlays(np.asarray(agent_pos, np.float64), np.asarray(comm, bool), np.asarray(components))
         mujoco.mjr_render(self.viewport, self.scene, self.con)
         mujoco.mjr_readPixels(self._rgb, None, self.viewport, self.con)
-        return self._rings(self._rgb[::-1], np.asarray(agent_pos, np.float64), np.asarray(components))
+        caught = None
+        if target_pos is not None:
+            caught = np.asarray(target_pos, np.float64)[~np.asarray(target_active, bool)]
+        return self._rings(self._rgb[::-1], np.asarray(agent_pos, np.float64), np.asarray(components), caught)
 
-    def _rings(self, rgb: np.ndarray, pos: np.ndarray, components: np.ndarray) -> np.ndarray:
-        """The image (OpenGL rows already flipped) with each observation disc's outline."""
+    def _rings(self, rgb: np.ndarray, pos: np.ndarray, components: np.ndarray,
+               caught: np.ndarray | None = None) -> np.ndarray:
+        """The image (OpenGL rows already flipped) with each observation disc's outline, each
+        communication range as a dashed ring and a cross on each caught mouse."""
         image = need("PIL.Image", "drawing frames")
         draw = need("PIL.ImageDraw", "drawing frames")
         im = image.fromarray(np.ascontiguousarray(rgb))
+        d = draw.Draw(im)
+        width = max(1, round(self.size / 240))
         r = self.map.metres(float(self.env.obs_radius))
-        if r > 0:
-            d = draw.Draw(im)
-            width = max(1, round(self.size / 240))
-            for (cx, cy), c in zip(self.map.to_pixel(pos), component_colours(components), strict=True):
-                d.ellipse((cx - r, cy - r, cx + r, cy + r), outline=tuple(int(v) for v in c), width=width)
+        rc = self.map.metres(float(self.env.comm_radius))
+        step = 360.0 / _DASHES
+        for (cx, cy), c in zip(self.map.to_pixel(pos), component_colours(components), strict=True):
+            colour = tuple(int(v) for v in c)
+            if r > 0:
+                d.ellipse((cx - r, cy - r, cx + r, cy + r), outline=colour, width=width)
+            if rc > 0:
+                for k in range(_DASHES):  # dashed: tells the communication ring from the solid one
+                    d.arc((cx - rc, cy - rc, cx + rc, cy + rc), k * step, k * step + 0.55 * step, fill=colour,
+                          width=width)
+        if caught is not None and len(caught):
+            s = self.map.metres(float(getattr(self.env.cfg, "mouse_radius", 0.08))) * 1.1 + 1
+            for cx, cy in self.map.to_pixel(caught):
+                d.line((cx - s, cy - s, cx + s, cy + s), fill=(0, 0, 0), width=max(2, width))
+                d.line((cx - s, cy + s, cx + s, cy - s), fill=(0, 0, 0), width=max(2, width))
         return np.asarray(im)
 
     # ------------------------------------------------------------------ overlays
@@ -155,7 +189,7 @@ class ArenaRenderer:
         env = self.env
         colours = component_colours(components) / 255.0
         r = float(env.obs_radius)
-        width = self.map.extent / self.size * 1.5  # about 3 pixels wide
+        width = self.map.extent / self.size * 2.5  # capsule radius: links about 5 pixels wide
         for i, p in enumerate(pos):
             c = colours[i]
             if r > 0:

@@ -54,7 +54,8 @@ def font(px: int):
 
 @dataclasses.dataclass(frozen=True)
 class LegendItem:
-    """One legend row: a ``shape`` (circle, triangle, square, disc, line, none) of ``colour``."""
+    """One legend row: a ``shape`` (circle, triangle, square, disc, line, dashed, cross,
+    none) of ``colour``."""
 
     label: str
     shape: str
@@ -74,7 +75,15 @@ def draw_shape(d, shape: str, cx: float, cy: float, r: float, colour, outline=No
     elif shape == "disc":  # a translucent area (observation range)
         d.ellipse(box, fill=tuple(colour) + (60,), outline=tuple(colour) + (200,), width=2)
     elif shape == "line":
-        d.line((cx - r, cy, cx + r, cy), fill=colour, width=max(2, int(r / 3)))
+        d.line((cx - r, cy, cx + r, cy), fill=colour, width=max(3, int(r / 2)))
+    elif shape == "dashed":  # a range's dashed outline (communication)
+        for k in range(3):
+            x0 = cx - r + k * (2 * r / 3)
+            d.line((x0, cy, x0 + r / 3, cy), fill=colour, width=max(1, int(r / 5)))
+    elif shape == "cross":  # a caught mouse: grey body, black cross
+        d.ellipse(box, fill=colour)
+        d.line((cx - r, cy - r, cx + r, cy + r), fill=(0, 0, 0), width=max(2, int(r / 3)))
+        d.line((cx - r, cy + r, cx + r, cy - r), fill=(0, 0, 0), width=max(2, int(r / 3)))
     elif shape == "none":  # a text-only legend row
         return
     else:

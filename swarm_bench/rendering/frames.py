@@ -163,8 +163,10 @@ def legend(env) -> list[LegendItem]:
         items += [LegendItem("tree (strength)", "square", TREE), LegendItem("cut tree", "square", CAUGHT)]
     else:
         items += [LegendItem("mouse", "circle" if env.metric == "euclidean" else "triangle", MOUSE),
-                  LegendItem("caught mouse", "circle" if env.metric == "euclidean" else "triangle", CAUGHT)]
-    items += [LegendItem(word, "disc", COMPONENT[0]), LegendItem("comm link", "line", COMPONENT[0]),
+                  LegendItem("caught mouse", "cross", CAUGHT)]
+    comm_word = "comm radius" if env.metric == "euclidean" else "comm window"
+    items += [LegendItem(word, "disc", COMPONENT[0]), LegendItem(comm_word, "dashed", COMPONENT[0]),
+              LegendItem("comm link", "line", COMPONENT[0]),
               LegendItem("colour = component", "none", COMPONENT[1])]
     return items
 
@@ -193,7 +195,8 @@ class Painter:
         """``[size, size, 3]``: the task drawn at frame ``k``."""
         if self._arena is not None:
             return self._arena.frame(h.qpos[k], h.agent_pos[k], h.target_active[k], h.comm[k],
-                                     h.components[k], None if h.mocap_pos is None else h.mocap_pos[k])
+                                     h.components[k], None if h.mocap_pos is None else h.mocap_pos[k],
+                                     h.target_pos[k])
         from swarm_bench.rendering.grid import draw_board
 
         return draw_board(self.inner, self.size, h.agent_pos[k], h.target_pos[k], h.target_active[k],

@@ -86,6 +86,11 @@ def draw_board(env, size: int, agent_pos, target_pos, target_active, target_valu
         box = (max(col - r, 0) * px, max(row - r, 0) * px, min(col + r + 1, g) * px - 1,
                min(row + r + 1, g) * px - 1)
         d.rectangle(box, fill=tuple(c) + (40,), outline=tuple(c) + (170,), width=2)
+    rc = int(env.comm_radius)
+    if rc >= 0:  # communication windows: dashed outlines, inset so they never sit on a cell edge
+        for (row, col), c in zip(agent_pos.astype(int), colours, strict=True):
+            _dashed_box(d, ((col - rc) * px + 3, (row - rc) * px + 3, (col + rc + 1) * px - 4,
+                            (row + rc + 1) * px - 4), tuple(c) + (255,), max(4.0, px / 6))
     _targets(d, env, px, np.asarray(target_pos), np.asarray(target_active, bool), np.asarray(target_value))
     n = len(agent_pos)
     comm = np.asarray(comm, bool)
@@ -103,6 +108,16 @@ def draw_board(env, size: int, agent_pos, target_pos, target_active, target_valu
     if has_trees(env):
         _strengths(d, px, np.asarray(target_pos), np.asarray(target_active, bool), np.asarray(target_value))
     return np.asarray(im)
+
+
+def _dashed_box(d, box, colour, dash: float) -> None:
+    """A dashed rectangle outline ``box = (x0, y0, x1, y1)`` (pixels), dashes of ``dash`` pixels."""
+    x0, y0, x1, y1 = box
+    sides = ((x0, x1, True, y0), (x0, x1, True, y1), (y0, y1, False, x0), (y0, y1, False, x1))
+    for a, b, horizontal, at in sides:
+        for s in np.arange(a, b, 2 * dash):
+            e = min(s + dash, b)
+            d.line((s, at, e, at) if horizontal else (at, s, at, e), fill=colour, width=1)
 
 
 def _strengths(d, px, pos, active, value) -> None:
@@ -130,3 +145,7 @@ def _targets(d, env, px, pos, active, value) -> None:
         else:
             draw_shape(d, "triangle", *centres[k], rad * (1.0 if active[k] else 0.7),
                        MOUSE if active[k] else CAUGHT)
+            if not active[k]:  # caught: a black cross over the grey body
+                x, y, s = *centres[k], rad * 0.45
+                for a, b in (((x - s, y - s), (x + s, y + s)), ((x - s, y + s), (x + s, y - s))):
+                    d.line((*a, *b), fill=(0, 0, 0), width=max(2, round(px / 30)))
