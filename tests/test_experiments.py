@@ -196,8 +196,10 @@ def test_driver_runs_resumes_and_reports_a_two_cell_grid_on_cpu(tmp_path):
     assert len(claim) == 1 and 0.0 <= claim[0]["p"] <= 1.0 and claim[0]["verdict"] in (
         "holds", "reversed", "not settled")
     assert "| more mice, more return | final |" in md
-    png = out / "report" / "figures" / "mice-catmouse-grid-v0-swarm.png"
-    assert png.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n" and "figures/mice-catmouse-grid-v0-swarm.png" in md
+    for ext in ("png", "svg", "pdf"):  # the panel grid and the aggregates (test_figures reads them back)
+        for what in ("curves", "aggregate"):
+            assert (out / "report" / "figures" / f"mice-{what}.{ext}").stat().st_size > 1000, (what, ext)
+    assert "figures/mice-curves.png" in md and "figures/mice-aggregate.png" in md
 
 
 def test_train_max_is_the_best_window_of_500_consecutive_training_episodes(tmp_path):

@@ -23,25 +23,67 @@ def _rows_and_history():
     return rows, history
 
 
-def test_figure_shows_eval_mean_and_interval_references_and_legend_outside():
+def test_figure_shows_eval_iqm_and_interval_references_and_legend_outside():
     backend = matplotlib.rcParams["backend"]
     rows, history = _rows_and_history()
     fig = curves.learning_curve_figure(rows, history, {"random": -3.0, "greedy": 9.0}, "t")
     ax_e, ax_t = fig.axes[:2]
-    line = ax_e.get_lines()[0]
-    # Step 200: seed means 4 and 8 -> 6; step 400: 6 and 10 -> 8.
+    line = next(ln for ln in ax_e.get_lines() if ln.get_gid() == "curve:evaluation")
+    # Step 200: seed means 4 and 8 -> 6; step 400: 6 and 10 -> 8 (IQM of 2 seeds = mean).
     np.testing.assert_allclose(line.get_xdata(), [200, 400])
     np.testing.assert_allclose(line.get_ydata(), [6.0, 8.0])
     band = ax_e.collections[0].get_paths()[0].vertices[:, 1]
-    assert band.min() < 6.0 and band.max() > 8.0  # the interval brackets the means
-    refs = sorted(round(ln.get_ydata()[0], 6) for ln in ax_e.get_lines()[1:])
+    assert band.min() < 6.0 and band.max() > 8.0  # the interval over seeds brackets the estimates
+    refs = sorted(round(ln.get_ydata()[0], 6) for ln in ax_e.get_lines()
+                  if ln.get_gid().startswith("reference:"))
     assert refs == [-3.0, 9.0]
     lo, hi = ax_e.get_ylim()
     assert lo > -1000 and lo < -3.0 and hi > 9.0  # the -1e6 chunk does not squash the plot
+    # The training curve drops the chunk where seed 1 ended no episode (every point: 2 seeds).
+    train = next(ln for ln in ax_t.get_lines() if ln.get_gid() == "curve:training")
+    np.testing.assert_allclose(train.get_xdata(), [100, 200, 300])
+    labels = [t.get_text() for t in fig.legends[0].get_texts()]
+    assert labels == ["evaluation (2 seeds)", "training (2 seeds)", "greedy policy", "random policy"]
+    assert len(fig.legends) == 1 and "IQM over seeds" in ax_e.get_ylabel()
     fig.canvas.draw()
     legend = fig.legends[0].get_window_extent()
     assert all(legend.y1 <= ax.get_window_extent().y0 for ax in (ax_e, ax_t))  # below the data
     assert matplotlib.rcParams["backend"] == backend
+
+
+def _run_dir(path, algo, level, refs):
+    path.mkdir()
+    cfg = {"seeds": [0, 1], "algo": algo, "task_id": "catmouse-grid-v0", "task_config_hash": "abc"}
+    (path / "config.json").write_text(json.dumps(cfg))
+    rows = [{"step": st, "seed": s, "metrics": {"team_return": [level * st / 2_000_000 + s]}}
+            for st in (1_000_000, 2_000_000) for s in (0, 1)]
+    (path / "eval_history.jsonl").write_text("".join(json.dumps(r) + "\n" for r in rows))
+    if refs:
+        (path / curves.REFERENCE_FILE).write_text(json.dumps({"ident": {}, "team_return": refs}))
+    return path
+
+
+def test_curves_command_compares_runs_in_one_figure(tmp_path, capsys):
+    import xml.etree.ElementTree as ET
+
+    from swarm_bench.cli import main
+
+    a = _run_dir(tmp_path / "a", "ippo", 10.0, {"random": -1.0, "greedy": 3.0})
+    b = _run_dir(tmp_path / "b", "mappo", 20.0, None)
+    assert main(["curves", str(a), str(b), "--out", str(tmp_path / "cmp.svg"), "--label", "IPPO",
+                 "--label", "MAPPO"]) == 0
+    assert "cmp.svg" in capsys.readouterr().out
+    ids = [el.get("id") for el in ET.parse(tmp_path / "cmp.svg").getroot().iter() if el.get("id")]
+    assert {"curve:IPPO", "curve:MAPPO", "reference:greedy", "reference:random"} <= set(ids)
+    fig = curves.comparison_figure([a, b], ["IPPO", "MAPPO"], estimator="mean")
+    line = next(ln for ln in fig.axes[0].get_lines() if ln.get_gid() == "curve:MAPPO")
+    np.testing.assert_allclose(line.get_ydata(), [10.5, 20.5])  # mean of seeds 0 and 1
+    fig.canvas.draw()
+    assert {"1M", "2M"} <= {t.get_text() for t in fig.axes[0].get_xticklabels()}  # not 1000000
+    assert main(["curves", str(a), str(a), "--out", str(tmp_path / "x.png")]) == 2
+    assert "two runs have the label" in capsys.readouterr().err
+    assert main(["curves", str(tmp_path), "--out", str(tmp_path / "x.png")]) == 2
+    assert "is not a run directory" in capsys.readouterr().err
 
 
 def test_robust_ylim_drops_outliers_but_keeps_references():

@@ -97,8 +97,9 @@ def aggregate_figure(agg: Mapping[str, Any], title: str, n_settings: int, n_seed
         ys = np.arange(len(algos))[::-1]
         for y, a in zip(ys, algos, strict=True):
             r = agg["iqm"][a]
-            ax_i.errorbar([r["iqm"]], [y], xerr=[[r["iqm"] - r["ci"][0]], [r["ci"][1] - r["iqm"]]], fmt="o",
-                          capsize=3, color=colour[a], gid=f"iqm:{a}")
+            eb = ax_i.errorbar([r["iqm"]], [y], xerr=[[r["iqm"] - r["ci"][0]], [r["ci"][1] - r["iqm"]]],
+                               fmt="o", capsize=3, color=colour[a])
+            eb.lines[0].set_gid(f"iqm:{a}")  # the marker (the bars and caps are its interval)
         ax_i.set_yticks(ys, [f"{a} ({n_seeds[a]})" for a in algos])
         for x, what in ((0.0, "worse scripted"), (1.0, "better scripted")):
             ax_i.axvline(x, color="0.6", ls=(0, (4, 2)), lw=0.9)
@@ -109,8 +110,9 @@ def aggregate_figure(agg: Mapping[str, Any], title: str, n_settings: int, n_seed
         pairs = agg["poi"]
         yp = np.arange(len(pairs))[::-1]
         for y, r in zip(yp, pairs, strict=True):
-            ax_p.errorbar([r["p"]], [y], xerr=[[r["p"] - r["ci"][0]], [r["ci"][1] - r["p"]]], fmt="s", ms=4,
-                          capsize=3, color=colour[r["x"]], gid=f"poi:{r['x']}>{r['y']}")
+            eb = ax_p.errorbar([r["p"]], [y], xerr=[[r["p"] - r["ci"][0]], [r["ci"][1] - r["p"]]], fmt="s",
+                               ms=4, capsize=3, color=colour[r["x"]])
+            eb.lines[0].set_gid(f"poi:{r['x']}>{r['y']}")
         ax_p.axvline(0.5, color="0.6", ls=(0, (4, 2)), lw=0.9)
         if pairs:
             ax_p.set_yticks(yp, [f"P({r['x']} > {r['y']})" for r in pairs])
