@@ -8,13 +8,16 @@ from __future__ import annotations
 
 import hashlib
 import json
+import tomllib
 from pathlib import Path
 
 import numpy as np
 
-from swarm_bench.leaderboard.board import Pin, load_board, pin_toml
+from swarm_bench.leaderboard.board import Pin, content_digest, load_board, pin_toml
 
 TASKS = (("catmouse-grid-v0", -20.0, 80.0), ("lumberjacks-grid-v0", -150.0, 50.0))
+#: Every synthetic task's return_range (the board's tasks are fictitious: config hash 0123456789ab).
+RETURN_RANGE = (-1e6, 1e6)
 BOARD_NAME = "test-board"
 
 
@@ -32,8 +35,12 @@ def write_board(root: Path, pins: tuple[Pin, ...] = ()) -> Path:
              "[protocol]", "episodes_per_seed = 20", "eval_seed = 0", "verify_tolerance = 1e-3"]
     for tid, rnd, ref in TASKS:
         lines += ["[[tasks]]", f'id = "{tid}"', 'config_hash = "0123456789ab"', "env_steps = 300000",
+                  f"return_range = {list(RETURN_RANGE)}",
                   "[tasks.reference]", f"random = {rnd}", f"reference = {ref}", 'reference_name = "ippo"']
+    # The digest of version 1 is recorded, as on a real board (build refuses it otherwise).
+    digest = content_digest(tomllib.loads("\n".join(lines) + "\n"))
     lines += [pin_toml(p) for p in pins]
+    lines += ["[[versions]]", "version = 1", f'digest = "{digest}"']
     path = root / "boards" / f"{BOARD_NAME}.toml"
     path.parent.mkdir(parents=True, exist_ok=True)
     path.write_text("\n".join(lines) + "\n", encoding="utf-8")

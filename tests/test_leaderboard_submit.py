@@ -14,6 +14,7 @@ from swarm_bench import evaluation
 from swarm_bench.baselines import load_policy
 from swarm_bench.cli import main
 from swarm_bench.leaderboard.board import load_board
+from swarm_bench.leaderboard.bounds import task_return_range
 from swarm_bench.leaderboard.params_io import flatten_params, load_params, save_params
 from swarm_bench.leaderboard.submit import write_submission
 from swarm_bench.leaderboard.validate import validate_submission
@@ -44,6 +45,7 @@ def runs(tmp_path_factory) -> dict[str, Path]:
 
 def write_board(path: Path, tasks=TASKS, episodes: int = EPISODES, budget: int = 1000, min_seeds: int = 2):
     body = "".join(f'\n[[tasks]]\nid = "{t}"\nconfig_hash = "{HASHES[t]}"\nenv_steps = {budget}\n'
+                   f'return_range = {list(task_return_range(t))}\n'
                    '[tasks.reference]\nrandom = -5.0\nreference = 10.0\nreference_name = "ippo"\n'
                    for t in tasks)
     path.write_text(f'name = "{path.stem}"\nversion = 1\ndescription = "t"\nmetric = "team_return"\n'

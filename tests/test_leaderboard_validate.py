@@ -28,6 +28,9 @@ TASKS = ("catmouse-grid-v0", "lumberjacks-grid-v0", "catmouse-continuous-v0")
 HASHES = {"catmouse-grid-v0": "7bffe1dec29f", "lumberjacks-grid-v0": "4231475ce420",
           "catmouse-continuous-v0": "1cd17278054a"}
 EPISODES = 4
+#: What each task can pay in one episode (swarm_bench.leaderboard.bounds, default parameters).
+RANGES = {"catmouse-grid-v0": (-100.0, 120.0), "lumberjacks-grid-v0": (-200.0, 120.0),
+          "catmouse-continuous-v0": (-40.0, 120.0)}
 
 
 def board_text(name: str = "test-board", min_seeds: int = 2, episodes: int = EPISODES,
@@ -36,6 +39,7 @@ def board_text(name: str = "test-board", min_seeds: int = 2, episodes: int = EPI
     hashes = hashes or HASHES
     tasks = "".join(
         f'\n[[tasks]]\nid = "{t}"\nconfig_hash = "{h}"\nenv_steps = {budget}\n'
+        f'return_range = {list(RANGES.get(t, (-1000.0, 1000.0)))}\n'
         f'[tasks.reference]\nrandom = -5.0\nreference = {reference}\nreference_name = "ippo"\n'
         for t, h in hashes.items())
     return (f'name = "{name}"\nversion = 1\ndescription = "test"\nmetric = "team_return"\n'

@@ -38,6 +38,7 @@ def made(tmp_path_factory):
         'swarm_bench_versions = ["0.1.0"]\n[protocol]\n'
         f'episodes_per_seed = {EPISODES}\neval_seed = 0\nverify_tolerance = 1e-3\n'
         f'[[tasks]]\nid = "{TASK}"\nconfig_hash = "7bffe1dec29f"\nenv_steps = 96\n'
+        'return_range = [-100.0, 120.0]\n'
         '[tasks.reference]\nrandom = -20.0\nreference = 50.0\nreference_name = "ippo"\n')
     return run, load_board(bpath), bpath
 
@@ -165,3 +166,38 @@ def test_cli_needs_secret_or_public_only(made, tmp_path, monkeypatch, capsys):
     assert main(["leaderboard", "verify", str(folder), "--board", str(made[2]), "--public-only"]) == 0
     assert "status: public-only" in capsys.readouterr().out
     shutil.rmtree(folder)
+
+
+def test_returns_shifted_around_an_unchanged_mean_fail(made, tmp_path):
+    """Every episode of seed 0 moved by +-delta in pairs (seed mean unchanged, all inside the
+    task's range [-100, 120] so validate passes): only the per-episode check catches it."""
+    folder = _submission(made, tmp_path)
+    sub = json.loads((folder / "submission.json").read_text())
+    rets = sub["results"][TASK]["seeds"]["0"]["returns"]
+    before, delta = list(rets), 7.0
+    order = [int(i) for i in np.argsort(rets)]
+    for i, j in zip(order[: len(rets) // 2], order[len(rets) // 2:][::-1], strict=True):
+        sign = 1.0 if rets[i] - delta >= -100.0 and rets[j] + delta <= 120.0 else -1.0
+        rets[i] -= sign * delta  # the lowest and highest episode move apart (or together)
+        rets[j] += sign * delta
+    assert all(-100.0 <= r <= 120.0 for r in rets) and abs(np.mean(rets) - np.mean(before)) < 1e-9
+    (folder / "submission.json").write_text(json.dumps(sub))
+    rec = verify_submission(folder, made[1], secret=None)
+    seed0 = rec["tasks"][TASK]["public"]["seeds"]["0"]
+    assert seed0["episodes_mismatched"] == len(rets) and seed0["max_episode_abs_diff"] == pytest.approx(delta)
+    assert not seed0["ok"] and rec["tasks"][TASK]["public"]["seeds"]["1"]["ok"]
+    assert rec["status"] == "failed" and any("episode returns differ" in f for f in rec["flags"])
+
+
+def test_episode_mismatch_allowance():
+    from swarm_bench.leaderboard.verify import episode_mismatches
+
+    c = np.linspace(-50, 50, 300)
+    assert episode_mismatches(c, c + 1e-6, 1e-3) == (0, pytest.approx(1e-6), 3)
+    r = c.copy()
+    r[:3] += 10.0  # three flipped episodes of 300: within the 1% another device may cause
+    assert episode_mismatches(c, r, 1e-3)[0] == 3
+    r[3] += 10.0
+    n, worst, allowed = episode_mismatches(c, r, 1e-3)
+    assert (n, allowed) == (4, 3) and worst == pytest.approx(10.0)
+    assert episode_mismatches(c, c[:-1], 1e-3)[0] == 300

@@ -21,6 +21,8 @@ folder whose files no longer hash to its pin loses its tier (see ``docs/leaderbo
 from __future__ import annotations
 
 import dataclasses
+import hashlib
+import json
 import math
 import os
 import re
@@ -32,6 +34,8 @@ from typing import Any
 DEFAULT_BOARD = "swarm-300k"
 #: Board names, method slugs and reference names: lowercase words joined by single hyphens.
 SLUG_RE = re.compile(r"^[a-z0-9]+(-[a-z0-9]+)*$")
+#: Longest board name (the submission schema's limit; longer names cannot be file names).
+MAX_NAME_LENGTH = 64
 #: Versioned task ids, e.g. ``catmouse-grid-v0``.
 TASK_ID_RE = re.compile(r"^[a-z0-9]+(-[a-z0-9]+)*-v[0-9]+$")
 #: Task config hashes (``swarm_bench.registry.config_hash`` writes 12 hex digits).
@@ -71,12 +75,15 @@ class Reference:
 
 @dataclasses.dataclass(frozen=True)
 class BoardTask:
-    """One task of a board: id, config hash, env-step budget per seed, references."""
+    """One task of a board: id, config hash, env-step budget per seed, references, and
+    ``return_range``: the lowest and highest team return one episode of the task can pay
+    (:mod:`.bounds`; every submitted return must lie inside it)."""
 
     id: str
     config_hash: str
     env_steps: int
     reference: Reference
+    return_range: tuple[float, float] = (-math.inf, math.inf)
 
 
 @dataclasses.dataclass(frozen=True)
@@ -103,6 +110,10 @@ class Board:
     tasks: tuple[BoardTask, ...]
     pins: tuple[Pin, ...] = ()
     source: str = ""
+    #: sha256 of the board's content (:func:`content_digest`) and ``{version: digest}`` recorded
+    #: in its ``[[versions]]`` tables (:func:`check_digest`).
+    digest: str = ""
+    recorded: tuple[tuple[int, str], ...] = ()
 
     @property
     def baseline_submissions(self) -> tuple[str, ...]:
@@ -188,9 +199,9 @@ def load_board(path_or_name: str | os.PathLike) -> Board:
     text = os.fspath(path_or_name)
     path = Path(text)
     if not (text.endswith(".toml") or os.sep in text or "/" in text):
-        if not SLUG_RE.match(text):
-            raise ValueError(f"board name {text!r} is not valid: use lowercase letters, digits and "
-                             "single hyphens, or give the path of a .toml file")
+        if len(text) > MAX_NAME_LENGTH or not SLUG_RE.match(text):
+            raise ValueError(f"board name {text[:80]!r} is not valid: use at most {MAX_NAME_LENGTH} "
+                             "lowercase letters, digits and single hyphens, or give the path of a .toml file")
         path = boards_dir() / f"{text}.toml"
         if not path.is_file():
             raise ValueError(f"unknown board {text!r}; known boards: {', '.join(board_names()) or 'none'} "
@@ -210,11 +221,15 @@ def load_board(path_or_name: str | os.PathLike) -> Board:
 
 _TOP_REQUIRED = ("name", "version", "description", "metric", "min_seeds", "swarm_bench_versions",
                  "protocol", "tasks")
-_TOP_OPTIONAL = ("metric_doc", "pinned")
+_TOP_OPTIONAL = ("metric_doc", "pinned", "versions")
 _PIN_REQUIRED = ("folder", "tier", "submission_sha256")
 _PIN_OPTIONAL = ("verification_sha256",)
 _PROTOCOL_KEYS = ("episodes_per_seed", "eval_seed", "verify_tolerance")
-_TASK_KEYS = ("id", "config_hash", "env_steps", "reference")
+_TASK_KEYS = ("id", "config_hash", "env_steps", "reference", "return_range")
+_VERSION_KEYS = ("version", "digest")
+#: Keys left out of a board's content digest: pins grant tiers but change no score, and the
+#: digest records cannot hash themselves.
+_NOT_DIGESTED = ("pinned", "versions")
 _REFERENCE_KEYS = ("random", "reference", "reference_name")
 
 
@@ -292,6 +307,17 @@ def parse_board(raw: dict[str, Any], source: str = "<board>") -> Board:
             raise ValueError(f"{tw('reference')}: reference == random ({top}) makes the normalised score "
                              "undefined (division by zero); choose a reference policy that differs "
                              "from random")
+        rr = t["return_range"]
+        if not isinstance(rr, list) or len(rr) != 2:
+            raise ValueError(f"{tw('return_range')}: expected [lowest, highest] team return of one episode "
+                             "(swarm_bench.leaderboard.bounds.task_return_range gives it)")
+        lo, hi = _float(rr[0], tw("return_range[0]")), _float(rr[1], tw("return_range[1]"))
+        if not lo < hi:
+            raise ValueError(f"{tw('return_range')}: lowest {lo} must be below highest {hi}")
+        for what, v in (("reference.random", rnd), ("reference.reference", top)):
+            if not lo <= v <= hi:
+                raise ValueError(f"{tw(what)}: {v} lies outside the task's return_range [{lo}, {hi}]; no "
+                                 "policy can score it: fix the reference or the range")
         tasks.append(BoardTask(
             id=_str(t["id"], tw("id"), TASK_ID_RE, "versioned task id (name-vN)"),
             config_hash=_str(t["config_hash"], tw("config_hash"), CONFIG_HASH_RE,
@@ -300,6 +326,7 @@ def parse_board(raw: dict[str, Any], source: str = "<board>") -> Board:
             reference=Reference(random=rnd, reference=top,
                                 reference_name=_str(ref["reference_name"], tw("reference.reference_name"),
                                                     SLUG_RE, "reference name")),
+            return_range=(lo, hi),
         ))
     ids = [t.id for t in tasks]
     dup = sorted({x for x in ids if ids.count(x) > 1})
@@ -317,7 +344,58 @@ def parse_board(raw: dict[str, Any], source: str = "<board>") -> Board:
         tasks=tuple(tasks),
         pins=pins,
         source=source,
+        digest=content_digest(raw),
+        recorded=_parse_versions(raw.get("versions", []), w),
     )
+
+
+def content_digest(raw: dict[str, Any]) -> str:
+    """sha256 (hex) of a parsed board's content: canonical JSON (sorted keys) of every key but
+    the ``[[pinned]]`` and ``[[versions]]`` tables, so comments and layout do not count."""
+    body = {k: v for k, v in raw.items() if k not in _NOT_DIGESTED}
+    text = json.dumps(body, sort_keys=True, separators=(",", ":"), ensure_ascii=True, allow_nan=False)
+    return hashlib.sha256(text.encode("ascii")).hexdigest()
+
+
+def _parse_versions(raw: Any, w) -> tuple[tuple[int, str], ...]:
+    """The ``[[versions]]`` tables: ``((version, digest), ...)`` in increasing version order."""
+    if not isinstance(raw, list):
+        raise ValueError(f"{w('versions')}: expected [[versions]] tables (version, digest)")
+    out = []
+    for i, t in enumerate(raw):
+        _keys(t, w(f"versions[{i}]"), _VERSION_KEYS)
+        out.append((_int(t["version"], w(f"versions[{i}].version"), 1),
+                    _str(t["digest"], w(f"versions[{i}].digest"), SHA256_RE,
+                         "sha256 (64 lowercase hex digits)")))
+    nums = [v for v, _ in out]
+    if nums != sorted(set(nums)):
+        raise ValueError(f"{w('versions')}: versions {nums} must increase, each recorded once (the list only "
+                         "grows: a bumped board adds a table)")
+    return tuple(out)
+
+
+def check_digest(board: Board) -> None:
+    """``ValueError`` unless ``board``'s content hashes to the digest recorded for its version.
+
+    Changing anything that scores entries (tasks, budgets, protocol, references, ranges)
+    re-ranks the board, so it must come with a version bump: the new version and its digest
+    are added as a ``[[versions]]`` table. Pins are not content (they change no score).
+    """
+    recorded = dict(board.recorded)
+    table = f'[[versions]]\nversion = {board.version}\ndigest = "{board.digest}"'
+    if board.version not in recorded:
+        raise ValueError(f"board {board.name} ({board.source}) records no content digest for version "
+                         f"{board.version}: add the table  {table}  (and only with a version that no "
+                         "published build used)")
+    if recorded[board.version] != board.digest:
+        raise ValueError(f"board {board.name} ({board.source}): its content changed since version "
+                         f"{board.version} was recorded (digest {board.digest}, recorded "
+                         f"{recorded[board.version]}): a change of tasks, budgets, protocol, references or "
+                         f"ranges re-ranks every entry, so bump `version` to {max(recorded) + 1} and add "
+                         "its [[versions]] table, or undo the change")
+    if board.version != max(recorded):
+        raise ValueError(f"board {board.name} ({board.source}) is at version {board.version}, but version "
+                         f"{max(recorded)} is recorded: a version never goes back; restore the newer content")
 
 
 def _parse_pins(raw: Any, w) -> tuple[Pin, ...]:
@@ -394,4 +472,12 @@ def check_installed_hashes(board: Board) -> list[str]:
                        f"{got} in this installation; the task definition changed: install a swarm-bench "
                        f"version the board accepts ({', '.join(board.swarm_bench_versions)}) or bump "
                        "the board")
+        else:
+            from swarm_bench.leaderboard.bounds import task_return_range
+
+            want = task_return_range(t.id)
+            if tuple(t.return_range) != want:
+                out.append(f"board {board.name}: task {t.id} has return_range {list(t.return_range)} on the "
+                           f"board, but the installed task can pay {list(want)} per episode "
+                           "(swarm_bench.leaderboard.bounds); write that range and bump the board")
     return out

@@ -35,11 +35,14 @@ OUTPUT_FILES = ("index.html", "leaderboard.md", "leaderboard.json", "leaderboard
 
 
 def _reject_duplicates(pairs: list[tuple[str, Any]]) -> dict[str, Any]:
-    keys = [k for k, _ in pairs]
-    dup = sorted({k for k in keys if keys.count(k) > 1})
-    if dup:
-        raise ValueError(f"duplicate JSON key(s) {dup}")
-    return dict(pairs)
+    obj = dict(pairs)
+    if len(obj) != len(pairs):  # linear: counting with list.count was quadratic in the keys
+        seen: set[str] = set()
+        dup = sorted({k for k, _ in pairs if k in seen or seen.add(k)})
+        shown = ", ".join(repr(k[:40]) for k in dup[:5])
+        shown += f" and {len(dup) - 5} more" if len(dup) > 5 else ""
+        raise ValueError(f"duplicate JSON key(s) {shown}")
+    return obj
 
 
 def _reject_constant(name: str) -> Any:
@@ -170,8 +173,11 @@ def build(submissions_dir: str | os.PathLike, out_dir: str | os.PathLike,
           board: Board) -> tuple[int, list[str]]:
     """Build the site of ``board`` from ``submissions_dir`` into ``out_dir``.
 
-    Returns ``(number of entries, notes)``.
+    Returns ``(number of entries, notes)``. ``ValueError`` when the board's content does
+    not hash to the digest recorded for its version (:func:`.board.check_digest`): a
+    board edited without a version bump would re-rank every entry silently.
     """
+    board_mod.check_digest(board)
     subs, notes = load_submissions(submissions_dir, board)
     write_outputs(out_dir, build_outputs(board, subs))
     return len(subs), notes

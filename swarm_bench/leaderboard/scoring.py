@@ -39,6 +39,7 @@ import numpy as np
 from swarm_bench import stats
 from swarm_bench.leaderboard import trust
 from swarm_bench.leaderboard.board import Board
+from swarm_bench.leaderboard.bounds import return_problem
 from swarm_bench.leaderboard.trust import RANKED_TIERS, TIERS, VERIFICATION_FORMAT, sha256_hex  # noqa: F401
 
 #: Seed of every leaderboard bootstrap (fixed so builds are reproducible).
@@ -84,11 +85,14 @@ def _seed_keys(seeds: Any, where: str) -> list[str]:
     return order
 
 
-def seed_mean_returns(result: Mapping[str, Any], where: str = "result") -> np.ndarray:
+def seed_mean_returns(result: Mapping[str, Any], where: str = "result",
+                      return_range: tuple[float, float] | None = None) -> np.ndarray:
     """Per-seed mean return ``[n_seeds]`` (seed order 0..N-1) of one task's ``result`` object.
 
     A seed's value is the mean of its ``returns`` list. ``ValueError`` when seeds are not
-    exactly ``"0".."N-1"`` or a ``returns`` list is empty or has non-finite values.
+    exactly ``"0".."N-1"``, a ``returns`` list is empty or has non-finite values, or (with
+    ``return_range``, the board task's) a return lies outside what the task can pay; each
+    return is checked before any float conversion, so no integer can overflow it.
     """
     if not isinstance(result, Mapping):
         raise ValueError(f"{where}: expected an object, got {type(result).__name__}")
@@ -100,6 +104,14 @@ def seed_mean_returns(result: Mapping[str, Any], where: str = "result") -> np.nd
             raise ValueError(f"{where}: seed {k} needs a non-empty 'returns' list")
         if any(isinstance(r, bool) or not isinstance(r, int | float) for r in rets):
             raise ValueError(f"{where}: seed {k} 'returns' must hold numbers only")
+        if return_range is not None:
+            for i, r in enumerate(rets):
+                why = return_problem(r, *return_range)
+                if why is not None:
+                    raise ValueError(f"{where}: seed {k} return [{i}] {why}; run 'swarm-bench leaderboard "
+                                     "validate' on the folder")
+        elif any(isinstance(r, int) and abs(r) > 2 ** 1000 for r in rets):
+            raise ValueError(f"{where}: seed {k} 'returns' holds an integer too large to be a return")
         a = np.asarray(rets, dtype=np.float64)
         if not np.all(np.isfinite(a)):
             raise ValueError(f"{where}: seed {k} 'returns' has NaN or inf values")
@@ -146,7 +158,7 @@ def score_submission(board: Board, sub: SubmissionInput, n_boot: int = N_BOOT,
     columns, tasks, env_steps, wall = [], {}, {}, {}
     for t in board.tasks:
         where = f"{sub.folder}: results[{t.id!r}]"
-        raw = seed_mean_returns(results[t.id], where)
+        raw = seed_mean_returns(results[t.id], where, t.return_range)
         if columns and raw.size != columns[0].size:
             raise ValueError(f"{where}: has {raw.size} seeds but {board.tasks[0].id} has {columns[0].size}; "
                              "use the same seeds on every task")

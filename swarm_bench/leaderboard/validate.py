@@ -35,6 +35,7 @@ from __future__ import annotations
 import dataclasses
 import datetime
 import hashlib
+import itertools
 import json
 import math
 import os
@@ -52,6 +53,7 @@ from swarm_bench.leaderboard.board import (
     installed_config_hash,
     load_board,
 )
+from swarm_bench.leaderboard.bounds import return_problem
 from swarm_bench.leaderboard.jsonlimits import depth_problem
 
 MIB = 1 << 20
@@ -62,6 +64,12 @@ MAX_PARAMS_BYTES = 16 * MIB
 MAX_DIR_BYTES = 128 * MIB
 #: At most this many number problems (NaN, ...) are listed one by one; the rest are counted.
 MAX_LISTED_NUMBER_PROBLEMS = 50
+#: Schema problems listed per file; the checker stops after MAX_SCHEMA_ERRORS raw errors, so a
+#: file that is wrong everywhere costs no more time than one of that many defects.
+MAX_LISTED_SCHEMA_PROBLEMS = 200
+#: Returns outside a task's range listed per seed.
+MAX_LISTED_RANGE_PROBLEMS = 5
+MAX_SCHEMA_ERRORS = 2000
 
 TOP_FILES = ("submission.json", "verification.json")
 VERIFICATION_FORMAT = "swarm-bench-verification-v1"
@@ -88,11 +96,25 @@ class Problem:
         return dataclasses.asdict(self)
 
 
+#: Longest text of one field of a :class:`Problem`: submitted strings are quoted in problems,
+#: and a 1 MB board name must not become a 1 MB report line.
+MAX_PROBLEM_TEXT = 400
+
+
+def one_line(text: str, limit: int = MAX_PROBLEM_TEXT) -> str:
+    """``text`` on one line (line breaks shown as ``\\n``), cut to ``limit`` characters."""
+    text = text.replace("\r", "\\r").replace("\n", "\\n")
+    return text if len(text) <= limit else text[: limit - 20] + f"... ({len(text)} chars)"
+
+
 class Problems(list):
-    """Collects :class:`Problem` rows (``add(where, problem, fix)``); validate and verify share it."""
+    """Collects :class:`Problem` rows (``add(where, problem, fix)``); validate and verify share it.
+
+    Every field is made one line of bounded length (:func:`one_line`).
+    """
 
     def add(self, where: str, problem: str, fix: str) -> None:
-        self.append(Problem(where, problem, fix))
+        self.append(Problem(one_line(where), one_line(problem), one_line(fix, 2 * MAX_PROBLEM_TEXT)))
 
 
 def _child(where: str, key: Any) -> str:
@@ -145,8 +167,9 @@ def parse_json_strict(data: bytes, name: str, probs: Problems) -> tuple[bool, An
         probs.add(name, f"not UTF-8 text ({exc})", f"save {name} as UTF-8 JSON")
         return False, None
     too_deep = depth_problem(text)
-    if too_deep is not None:  # checked on the text: parsing it could exhaust the stack
-        probs.add(name, too_deep, f"flatten {name}: no legitimate entry nests more than a few levels")
+    if too_deep is not None:  # checked on the text: parsing it could exhaust the stack or the time
+        probs.add(name, too_deep, f"flatten {name}: no legitimate entry nests more than a few levels or "
+                  "holds that many keys")
         return False, None
     try:
         obj = json.loads(text, object_pairs_hook=_pairs_hook, parse_constant=_NonFinite)
@@ -171,15 +194,21 @@ def parse_json_strict(data: bytes, name: str, probs: Problems) -> tuple[bool, An
             return math.nan
         if isinstance(x, _Obj):
             for k in x.dups:
-                probs.add(_child(where, k),
-                          f"duplicate key {k!r} (JSON readers disagree on which value wins)",
-                          "keep exactly one entry for this key")
+                dup_count[0] += 1
+                if dup_count[0] <= MAX_LISTED_NUMBER_PROBLEMS:
+                    probs.add(_child(where, k[:80]),
+                              f"duplicate key {k[:80]!r} (JSON readers disagree on which value wins)",
+                              "keep exactly one entry for this key")
             return {k: clean(v, _child(where, k)) for k, v in x.items()}
         if isinstance(x, list):
             return [clean(v, _child(where, i)) for i, v in enumerate(x)]
         return x
 
+    dup_count = [0]
     obj = clean(obj, "$")
+    if dup_count[0] > MAX_LISTED_NUMBER_PROBLEMS:
+        probs.add("$", f"{dup_count[0] - MAX_LISTED_NUMBER_PROBLEMS} more duplicate keys not listed",
+                  "keep exactly one entry for every key")
     if count[0] > MAX_LISTED_NUMBER_PROBLEMS:
         probs.add("$", f"{count[0] - MAX_LISTED_NUMBER_PROBLEMS} more non-finite numbers not listed",
                   "write finite numbers only")
@@ -269,12 +298,24 @@ def _validator_class() -> Any:
             elif extra is False:
                 yield ValidationError(f"unknown key {k!r}", path=[k])
 
+    default_items = Draft202012Validator.VALIDATORS["items"]
+
+    def items(validator, sub, instance, schema):
+        # The returns lists are the bulk of a submission (up to a million numbers): checked
+        # here in one pass, jsonschema's per-item descent cost ~5 us a number.
+        if sub == {"type": "number"} and validator.is_type(instance, "array"):
+            for i, x in enumerate(instance):
+                if isinstance(x, bool) or not isinstance(x, int | float):
+                    yield from validator.descend(x, sub, path=i)
+            return
+        yield from default_items(validator, sub, instance, schema)
+
     strict_integer = Draft202012Validator.TYPE_CHECKER.redefine(
         "integer", lambda checker, x: isinstance(x, int) and not isinstance(x, bool))
     _VALIDATOR_CLASS = validators.extend(
         Draft202012Validator,
         {"const": const, "pattern": pattern, "required": required, "propertyNames": property_names,
-         "additionalProperties": additional_properties},
+         "additionalProperties": additional_properties, "items": items},
         type_checker=strict_integer)
     return _VALIDATOR_CLASS
 
@@ -305,7 +346,9 @@ def _problem(err: Any, where: str) -> tuple[str, str, str] | None:
     doc = sch.get("description", "") if isinstance(sch, dict) else ""
     hint = f" ({doc})" if doc else ""
     if kw in _PROBLEM:
-        fields = {"x": x, "v": v, "xj": json.dumps(x), "vj": json.dumps(v), "kind": _kind(x),
+        xj = json.dumps(x)
+        fields = {"x": x, "v": v, "xj": xj if len(xj) <= 200 else xj[:200] + "...", "vj": json.dumps(v),
+                  "kind": _kind(x),
                   "n": len(x) if isinstance(x, str | list | dict) else 0,
                   "want": _JSON_TYPES.get(v, v) if isinstance(v, str) else v}
         fix = _FIX.get(kw, "fix it").format(**fields)
@@ -334,14 +377,21 @@ def check_schema(x: Any, sch: dict[str, Any], where: str, probs: Problems,
     problem). ``root`` is accepted for compatibility and ignored: ``$ref`` resolves
     against ``sch``.
     """
-    errors = list(_validator_class()(sch).iter_errors(x))
+    # The errors come lazily: a file with a defect at every value stops costing time once
+    # MAX_SCHEMA_ERRORS are in (the rest is summarised in one line).
+    errors = list(itertools.islice(_validator_class()(sch).iter_errors(x), MAX_SCHEMA_ERRORS + 1))
+    more = len(errors) > MAX_SCHEMA_ERRORS
+    errors = errors[:MAX_SCHEMA_ERRORS]
     bad_names = {tuple(e.absolute_path) for e in errors if e.validator == "propertyNames"}
     # A value of the wrong type (or not the constant) is one problem: the node's other
     # keywords (a minimum on a fractional "integer") would only repeat it.
     wrong = {(tuple(e.absolute_path), id(e.schema)) for e in errors if e.validator in ("type", "const")}
+    listed = 0
     for err in errors:
         path = tuple(err.absolute_path)
-        if err.validator != "propertyNames" and any(path[:len(b)] == b for b in bad_names):
+        # Prefixes by set lookup (paths are at most MAX_JSON_DEPTH long): comparing every
+        # error with every bad name was quadratic.
+        if err.validator != "propertyNames" and any(path[:i] in bad_names for i in range(len(path) + 1)):
             continue
         if err.validator not in ("type", "const") and (path, id(err.schema)) in wrong:
             continue
@@ -351,7 +401,15 @@ def check_schema(x: Any, sch: dict[str, Any], where: str, probs: Problems,
         row = _problem(err, at)
         if row is None:
             raise ValueError(f"schema keyword {err.validator!r} has no problem wording; add it to _problem")
+        if listed == MAX_LISTED_SCHEMA_PROBLEMS:
+            more = True
+            break
         probs.add(*row)
+        listed += 1
+    if more:
+        probs.add(where, f"more structure problems than the {listed} listed (checking stopped there)",
+                  "fix the problems listed, then validate again; a file written by 'swarm-bench leaderboard "
+                  "submit' has none")
 
 
 # --- the folder ---------------------------------------------------------------------------------
@@ -635,12 +693,33 @@ def _check_against_board(sub: dict[str, Any], board: Board, root: Path, slug: st
                 probs.add(_child(ewhere, "returns"), f"{len(rets)} returns, the board's protocol needs "
                           f"exactly {proto.episodes_per_seed}", f"report the team_return of all "
                           f"{proto.episodes_per_seed} evaluation episodes of the final policy")
+            if isinstance(rets, list):
+                _check_return_range(rets, _child(ewhere, "returns"), task, bt.return_range, probs)
             if "params" in entry:
                 _check_params_ref(root, entry["params"], _child(ewhere, "params"), task, int(k), algo, scan,
                                   referenced, probs)
     if len(set(n_seeds.values())) > 1:
         probs.add("$.results", f"tasks have different numbers of seeds: {n_seeds}",
                   "submit the same seeds 0..N-1 for every task")
+
+
+def _check_return_range(rets: list[Any], where: str, task: str, rng: tuple[float, float],
+                        probs: Problems) -> None:
+    """A problem for every return (the first few listed) that task ``task`` cannot pay (:mod:`.bounds`)."""
+    bad = []
+    for i, r in enumerate(rets):
+        if isinstance(r, bool) or not isinstance(r, int | float) or (isinstance(r, float) and math.isnan(r)):
+            continue  # not a number, or a non-finite one: reported already
+        why = return_problem(r, *rng)
+        if why is not None:
+            bad.append((i, why))
+    for i, why in bad[:MAX_LISTED_RANGE_PROBLEMS]:
+        probs.add(_child(where, i), f"return {why} (task {task})",
+                  "report the team_return values swarm-bench eval measured; no episode of this task can "
+                  "pay more or less")
+    if len(bad) > MAX_LISTED_RANGE_PROBLEMS:
+        probs.add(where, f"{len(bad) - MAX_LISTED_RANGE_PROBLEMS} more returns outside the task's range "
+                  f"[{rng[0]:g}, {rng[1]:g}]", "report the team_return values swarm-bench eval measured")
 
 
 def _check_verification(obj: Any, probs: Problems) -> None:
@@ -752,7 +831,7 @@ def _validate_one(folder: Path, board: Board | None) -> list[Problem]:
     try:
         return validate_submission(folder, board)
     except (RecursionError, MemoryError, OSError, ValueError, TypeError) as exc:
-        return [Problem(".", f"could not be checked ({type(exc).__name__}: {exc})".splitlines()[0],
+        return [Problem(".", one_line(f"could not be checked ({type(exc).__name__}: {exc})".splitlines()[0]),
                         "fix or remove what the message names; a valid submission never triggers this")]
 
 

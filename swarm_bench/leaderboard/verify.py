@@ -12,20 +12,24 @@ registered ``architecture``:
    ``eval_keys(eval_seed, episodes_per_seed)``: the mean team return of each seed must
    match the claimed one within ``board.protocol.verify_tolerance`` relative to
    ``max(1, |claimed|)`` (float reassociation on another device changes the last digits;
-   a different policy changes far more).
+   a different policy changes far more), and so must every episode's return, but for at
+   most :data:`EPISODE_MISMATCH_SHARE` of them (another device may flip a near-tied
+   action): returns shifted up and down around an unchanged mean are caught here.
 3. **Held-out keys.** Evaluates the same parameters on as many episodes of keys derived
    from a maintainer secret (environment variable :data:`SECRET_ENV`, never committed),
    which no submitter can have tuned against. The record says whether the held-out
-   mean (over seeds and episodes) falls inside the *claimed interval* (the 95% two-level
-   bootstrap interval of the mean of the claimed returns, :func:`swarm_bench.stats.bootstrap_ci`,
-   seeds then episodes resampled). Because the held-out mean is itself an estimate from
+   mean (over seeds and episodes) falls inside the *public interval* (the 95% two-level
+   bootstrap interval of the mean of the returns re-evaluated on the public keys,
+   :func:`swarm_bench.stats.bootstrap_ci`, seeds then episodes resampled; it equals the
+   interval of the claimed returns for an honest entry, and claimed returns cannot widen it).
+   Because the held-out mean is itself an estimate from
    as many episodes, the entry is *flagged* only when the held-out mean's own 95%
-   interval does not overlap the claimed interval (an honest baseline's point estimate
+   interval does not overlap the public interval (an honest baseline's point estimate
    fell just outside by episode noise alone).
 4. ``--retrain`` (package baselines only: the architecture is registered, so the
    training code is ours): trains the same algorithm and config from scratch for the
    claimed env steps and seeds, evaluates on the public keys and records whether the
-   retrained mean lies inside the claimed interval (and the per-seed difference, which
+   retrained mean lies inside the public interval (and the per-seed difference, which
    is zero up to reassociation on the device class the submission was made on).
 
 Writes ``verification.json`` (atomically) into the submission folder. The record grants
@@ -70,6 +74,29 @@ def heldout_keys(secret: str, board_name: str, board_version: int, episodes: int
     for i in range(2):
         key = jax.random.fold_in(key, int.from_bytes(digest[4 * i: 4 * i + 4], "little"))
     return jax.random.split(key, episodes)
+
+
+#: Share of a seed's episodes whose claimed return may differ from its re-evaluation beyond
+#: the tolerance: on another device float reassociation can flip a near-tied action and so
+#: change a whole episode; on the same device none differ.
+EPISODE_MISMATCH_SHARE = 0.01
+
+
+def episode_mismatches(claimed: np.ndarray, reevaluated: np.ndarray,
+                       tolerance: float) -> tuple[int, float, int]:
+    """``(mismatched, largest |difference|, allowed)`` of one seed's per-episode returns.
+
+    An episode mismatches when its claimed and re-evaluated returns differ by more than
+    ``tolerance * max(1, |claimed|)``; ``allowed`` is :data:`EPISODE_MISMATCH_SHARE` of the
+    episodes (rounded down). Lists of different lengths mismatch everywhere.
+    """
+    c = np.asarray(claimed, np.float64)
+    r = np.asarray(reevaluated, np.float64)
+    if c.shape != r.shape:
+        return int(max(c.size, r.size)), float("inf"), 0
+    diff = np.abs(c - r)
+    bad = diff > tolerance * np.maximum(1.0, np.abs(c))
+    return int(bad.sum()), float(diff.max()) if diff.size else 0.0, int(EPISODE_MISMATCH_SHARE * c.size)
 
 
 def _setup_for(task_id: str, task: dict[str, Any]):
@@ -131,13 +158,28 @@ def verify_task(root: Path, task_id: str, task: dict[str, Any], board, secret: s
     per_seed = {}
     for s in sorted(claimed):
         c, r = float(claimed[s].mean()), float(public[s].mean())
-        ok = abs(c - r) <= proto.verify_tolerance * max(1.0, abs(c))
-        per_seed[str(s)] = {"claimed": c, "reevaluated": r, "ok": bool(ok)}
-        if not ok:
+        mean_ok = abs(c - r) <= proto.verify_tolerance * max(1.0, abs(c))
+        # Episode by episode too: returns shifted up and down around an unchanged mean
+        # would pass the mean check while widening the claimed interval.
+        n_bad, worst, allowed = episode_mismatches(claimed[s], public[s], proto.verify_tolerance)
+        ok = mean_ok and n_bad <= allowed
+        per_seed[str(s)] = {"claimed": c, "reevaluated": r, "episodes_mismatched": n_bad,
+                            "max_episode_abs_diff": worst, "ok": bool(ok)}
+        if not mean_ok:
             rec["flags"].append(f"seed {s}: re-evaluated mean {r:.4f} differs from the claimed {c:.4f} "
                                 f"by more than the tolerance {proto.verify_tolerance} (relative)")
+        if n_bad > allowed:
+            rec["flags"].append(f"seed {s}: {n_bad} of {claimed[s].size} episode returns differ from their "
+                                f"re-evaluation by more than the tolerance (at most {allowed} may, for "
+                                f"another device's rounding; largest difference {worst:.4g})")
     rec["public"] = {"tolerance": proto.verify_tolerance, "seeds": per_seed,
                      "ok": all(v["ok"] for v in per_seed.values())}
+    # The held-out and retrain checks compare against the interval of what the parameters
+    # really score on the public keys (equal to the claimed one for an honest entry), so
+    # claimed returns cannot widen it.
+    lo, hi = stats.bootstrap_ci([np.asarray(public[s], np.float64) for s in sorted(claimed)], "mean",
+                                seed=0)
+    rec["public_interval"] = [lo, hi]
 
     if secret is not None:
         keys = heldout_keys(secret, board.name, board.version, proto.episodes_per_seed)
@@ -146,14 +188,15 @@ def verify_task(root: Path, task_id: str, task: dict[str, Any], board, secret: s
         hlo, hhi = stats.bootstrap_ci([held[s] for s in sorted(held)], "mean", seed=1)
         inside = bool(lo <= m <= hi)
         # The held-out mean is itself an estimate from as many episodes: an honest entry's
-        # point can fall just outside the claimed interval by episode noise alone (seen
-        # with a baseline). Flag only when the held-out interval misses the claimed one.
+        # point can fall just outside the public interval by episode noise alone (seen
+        # with a baseline). Flag only when the held-out interval misses the public one.
+        # (The record's keys keep their names: "claimed" is what the claim was checked by.)
         consistent = bool(hlo <= hi and lo <= hhi)
         rec["heldout"] = {"mean": m, "interval": [hlo, hhi], "within_claimed_interval": inside,
                           "consistent_with_claim": consistent}
         if not consistent:
             rec["flags"].append(f"held-out mean {m:.3f} (interval [{hlo:.3f}, {hhi:.3f}]) is "
-                                f"inconsistent with the claimed interval [{lo:.3f}, {hi:.3f}]")
+                                f"inconsistent with the public-key interval [{lo:.3f}, {hi:.3f}]")
 
     if retrain:
         new = _retrain(setup, sorted(claimed))
@@ -163,7 +206,7 @@ def verify_task(root: Path, task_id: str, task: dict[str, Any], board, secret: s
         inside = bool(lo <= m <= hi)
         rec["retrain"] = {"mean": m, "within_claimed_interval": inside, "max_seed_abs_diff": diff}
         if not inside:
-            rec["flags"].append(f"re-trained mean {m:.3f} lies outside the claimed interval "
+            rec["flags"].append(f"re-trained mean {m:.3f} lies outside the public-key interval "
                                 f"[{lo:.3f}, {hi:.3f}]")
     rec["ok"] = not rec["flags"]
     return rec
