@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import json
 import os
+import struct
 import subprocess
 import sys
 
@@ -231,3 +232,61 @@ def test_broken_egl_falls_back_to_osmesa_with_the_same_pixels(tmp_path):
     here = ArenaRenderer(env_here, 96).frame(*[np.asarray(a) for a in args])  # this process: egl
     assert here.std() > 10
     np.testing.assert_array_equal(np.load(tmp_path / "f.npy"), here)
+
+
+def test_paper_style_frame_has_a_plain_floor_dark_walls_and_crossed_caught_mice(continuous):
+    env, state = continuous
+    amap = ArenaMap(env.world_size, SIZE)
+    cats, mice = [(1.0, 3.0), (3.5, 0.5), (0.5, 0.5)], [(3.0, 3.0), (2.0, 1.5)]
+    frame = render(env, _place(state, 3, cats, mice).replace(caught=jnp.array([True, False])), size=SIZE)[0]
+    # Two empty floor spots a checker square apart look the same, and light.
+    a, b = patch(frame, *amap.to_pixel((2.2, 2.6))), patch(frame, *amap.to_pixel((2.7, 2.6)))
+    assert np.abs(a - b).max() < 3 and a.min() > 200, (a, b)
+    wall = patch(frame, *amap.to_pixel((-0.05, 2.0)), r=0)
+    assert wall.max() < 60, wall  # a solid dark edge
+    assert patch(frame, *amap.to_pixel(mice[0]), r=0).max() < 40  # the cross's centre is black
+
+
+def _still_ids(path):
+    import xml.etree.ElementTree as ET
+
+    root = ET.parse(path).getroot()  # the SVG parses as XML
+    return [el.get("id") for el in root.iter() if el.get("id")]
+
+
+def test_still_is_one_figure_with_one_legend_in_png_svg_and_pdf(tmp_path):
+    from swarm_bench.rendering.frames import to_host
+    from swarm_bench.rendering.still import STILL_FRAMES, write_still
+
+    env = swarm_bench.make("catmouse-grid-v0", grid_size=6, n_cats=3, n_mice=2, obs_radius=1, comm_radius=1)
+    state = _grid_state(env, [(0, 0), (1, 1), (1, 4)], [(4, 2), (5, 5)])
+    state = state.replace(caught=jnp.array([False, True]))
+    states = jax.tree.map(lambda x: jnp.stack([x] * 8), state).replace(t=jnp.arange(8, dtype=jnp.int32))
+    host, _ = to_host(env, states, np.ones((8, 3)))
+    svg = write_still(tmp_path / "s.svg", env, host)
+    ids = _still_ids(svg)
+    n = STILL_FRAMES
+    assert sum(i.startswith("panel:") for i in ids) == n
+    assert sum(i.startswith("agent:") for i in ids) == 3 * n
+    assert sum(i.startswith("link:") for i in ids) == n  # cats 0 and 1 only (Chebyshev 1)
+    assert sum(i.startswith("caught:") for i in ids) == n and sum(i.startswith("mouse:") for i in ids) == n
+    assert sum(i.startswith("comm:") for i in ids) == sum(i.startswith("obs:") for i in ids) == 3 * n
+    assert sum(i.startswith("legend") for i in ids) == 1  # one legend for the whole figure
+    png = write_still(tmp_path / "s.png", env, host)
+    w, h = struct.unpack(">II", png.read_bytes()[16:24])
+    assert 1100 <= w <= 1600 and 900 <= h <= 1400, (w, h)  # 3 x 2 panels of 2.3 in at 200 dpi
+    assert write_still(tmp_path / "s.pdf", env, host).read_bytes()[:5] == b"%PDF-"
+
+
+def test_render_command_writes_a_vector_still_of_a_continuous_episode(tmp_path, capsys):
+    from swarm_bench.cli import main
+
+    out = tmp_path / "c.svg"
+    assert main(["render", "catmouse-continuous-v0", "n_cats=2", "n_mice=2", "--max-steps", "5",
+                 "--out", str(out)]) == 0
+    ids = _still_ids(out)
+    assert sum(i.startswith("panel:") for i in ids) == 6 and sum(i.startswith("agent:") for i in ids) == 12
+    assert "floor" in ids
+    assert main(["render", "catmouse-grid-v0", "--belief", "--agent", "0", "--out",
+                 str(tmp_path / "b.pdf")]) == 2
+    assert "stills" in capsys.readouterr().err

@@ -59,6 +59,9 @@ class ArenaRenderer:
         m.vis.headlight.ambient[:] = 0.3
         m.vis.headlight.specular[:] = 0.0  # no highlights: flat colours read as in a figure
         m.light_specular[:] = 0.0
+        # Headlight (0.3 ambient + 0.5 diffuse) plus 0.2 from the scene's lights: an upward
+        # face gets light 1.0, so overlays and bodies show their own colours, not washed out.
+        m.light_diffuse[:] = 0.2
         for g in range(m.ngeom):  # paper style: plain floor, walls as solid dark edges
             name = mujoco.mj_id2name(m, mujoco.mjtObj.mjOBJ_GEOM, g) or ""
             if name == "floor" or name.startswith("wall"):
