@@ -12,7 +12,6 @@ from __future__ import annotations
 import contextlib
 import json
 import math
-import os
 import time
 from collections.abc import Callable
 from pathlib import Path
@@ -41,7 +40,7 @@ from swarm_bench.baselines.train import (
     vmapped_init,
     with_placement,
 )
-from swarm_bench.core.io import atomic_write_text
+from swarm_bench.core.io import append_jsonl, atomic_write_text, read_jsonl
 
 #: One line per training session (a start or a resume): where its wall time went.
 TIMING_FILE = "timing.jsonl"
@@ -72,34 +71,39 @@ def evaluate_params(env, setup: Setup, params: Any, seeds: list[int], episodes: 
     return {s: runner(seed_slice(params, i), keys) for i, s in enumerate(seeds)}
 
 
-def _read_jsonl(path: Path) -> list[dict[str, Any]]:
-    if not path.is_file():
-        return []
-    rows = []
-    for line in path.read_text().splitlines():
-        if line.strip():
-            try:
-                rows.append(json.loads(line))
-            except json.JSONDecodeError:  # a line cut short by a kill: drop it
-                continue
-    return rows
-
-
 def _write_jsonl(path: Path, rows: list[dict[str, Any]]) -> None:
     atomic_write_text(path, "".join(json.dumps(r, allow_nan=False) + "\n" for r in rows))
 
 
-def _append_jsonl(path: Path, rows: list[dict[str, Any]]) -> None:
-    """Append ``rows`` as lines (flushed to disk).
+def read_log(path: Path, key: str, chunk: int | None = None,
+             total: int | None = None) -> list[dict[str, Any]]:
+    """The rows of one of a run's JSON-lines logs, checked before a resume builds on them.
 
-    Rewriting a whole log every chunk costs O(chunks^2): a 100M-step run's episode log
-    holds ~16k returns per chunk over ~300 chunks. A line cut short by a kill is dropped
-    by :func:`_read_jsonl`, and a resume rewrites the log from the rows it keeps.
+    Every row must be an object with an integer ``key`` (``update`` or ``step``); with
+    ``chunk`` the ``update`` values must be exactly the chunk schedule ``chunk, 2 chunk,
+    ..., total`` from the start (what :func:`drive` writes). A row edited away, a ``{}``
+    line or a hole (lines cut out) is a ``ValueError`` naming the file and the fix, never a
+    ``KeyError`` or a silently shorter curve. A last line cut short by a kill is dropped
+    (:func:`swarm_bench.core.io.read_jsonl`).
     """
-    with open(path, "a") as f:
-        f.write("".join(json.dumps(r, allow_nan=False) + "\n" for r in rows))
-        f.flush()
-        os.fsync(f.fileno())
+    rows = read_jsonl(path, what="run log")
+    fix = ("the run's log was edited or damaged; restore it from a copy, or train again into a new --out "
+           "(a resume cannot recompute logged chunks it did not redo)")
+    for i, r in enumerate(rows):
+        v = r.get(key) if isinstance(r, dict) else None
+        if isinstance(v, bool) or not isinstance(v, int):
+            raise ValueError(f"{path}: row {i + 1} has no integer {key!r} ({json.dumps(r)[:60]}); {fix}")
+    if chunk is not None:
+        got = [r[key] for r in rows]
+        schedule = [*range(chunk, total, chunk), total]
+        want = schedule[:len(got)] + [None] * (len(got) - len(schedule))
+        if got != want:
+            bad = next(k for k, (g, w) in enumerate(zip(got, want, strict=True)) if g != w)
+            shown = got if len(got) <= 12 else got[:6] + ["..."] + got[-3:]
+            raise ValueError(f"{path}: {key}s {shown} are not the chunks {chunk}, {2 * chunk}, ... (row "
+                             f"{bad + 1} has {got[bad]}, expected {want[bad]}: rows are missing or "
+                             f"repeated); {fix}")
+    return rows
 
 
 def _clean(x: float) -> float | None:
@@ -220,10 +224,17 @@ def _resume_run(run_dir: Path, progress: bool, log, placement: Placement | None,
     else:
         state, update = vmapped_init(setup, seed_keys(seeds)), 0
         log(f"{run_dir} has no checkpoint yet; starting it from scratch")
-    # Drop what was logged after the checkpoint: those updates are recomputed.
-    rows = [r for r in _read_jsonl(run_dir / "metrics.jsonl") if r["update"] <= update]
-    history = [r for r in _read_jsonl(run_dir / "eval_history.jsonl")
+    # Drop what was logged after the checkpoint: those updates are recomputed. What is kept
+    # must be whole (read_log refuses holes and broken rows).
+    chunk, total = setup.cfg.chunk_updates, setup.num_updates
+    rows = [r for r in read_log(run_dir / "metrics.jsonl", "update", chunk, total) if r["update"] <= update]
+    if rows and rows[-1]["update"] != update:
+        raise ValueError(f"{run_dir / 'metrics.jsonl'} ends at update {rows[-1]['update']} but the "
+                         f"checkpoint is at update {update}: rows are missing; restore the file, or train "
+                         "again into a new --out")
+    history = [r for r in read_log(run_dir / "eval_history.jsonl", "step")
                if r["step"] <= update * setup.steps_per_update]
+    read_log(run_dir / EPISODES_FILE, "update", chunk, total)  # checked here, rewritten by drive
     return drive(run_dir, run_cfg, env, setup, state, rows, history, progress=progress, log=log,
                  loggers=None if loggers is None else loggers(update * setup.steps_per_update))
 
@@ -246,7 +257,7 @@ def drive(run_dir: Path, run_cfg: dict[str, Any], env, setup: Setup, state: Any,
         # What was logged after the resumed checkpoint is recomputed: keep the rest (one
         # rewrite, which also drops a line cut short by a kill), then append per chunk.
         for name, kept in (("metrics.jsonl", rows), ("eval_history.jsonl", history),
-                           (EPISODES_FILE, [r for r in _read_jsonl(run_dir / EPISODES_FILE)
+                           (EPISODES_FILE, [r for r in read_jsonl(run_dir / EPISODES_FILE)
                                             if r["update"] <= update])):
             if (run_dir / name).exists():
                 _write_jsonl(run_dir / name, kept)
@@ -284,8 +295,9 @@ def drive(run_dir: Path, run_cfg: dict[str, Any], env, setup: Setup, state: Any,
         rows.append(_chunk_row(metrics, update, setup, elapsed_before + time.time() - t0, sps))
         writer = is_writer()  # several hosts: only process 0 writes run files
         if writer:
-            _append_jsonl(run_dir / "metrics.jsonl", rows[-1:])
-            _append_jsonl(run_dir / EPISODES_FILE, [_episode_row(metrics, update)])
+            # Appended per chunk (fsynced): a rewrite per chunk cost O(chunks^2).
+            append_jsonl(run_dir / "metrics.jsonl", rows[-1:])
+            append_jsonl(run_dir / EPISODES_FILE, [_episode_row(metrics, update)])
         loggers.scalars(update * spu, train_scalars(rows[-1]))
         ret = [v for v in rows[-1]["team_return"] if v is not None]
         bar.set_postfix({"return": f"{np.mean(ret):.2f}" if ret else "n/a", "sps(all seeds)": f"{sps:.3g}"})
@@ -302,7 +314,7 @@ def drive(run_dir: Path, run_cfg: dict[str, Any], env, setup: Setup, state: Any,
             new = [{"step": step, "seed": int(s), "metrics": metric_lists(res[s])} for s in seeds]
             history.extend(new)
             if writer:
-                _append_jsonl(run_dir / "eval_history.jsonl", new)
+                append_jsonl(run_dir / "eval_history.jsonl", new)
                 write_eval(run_dir, run_cfg, env, history)
             loggers.scalars(step, eval_scalars({s: metric_lists(res[s]) for s in seeds}))
             team = np.array([np.mean(res[s]["team_return"]) for s in seeds])
@@ -324,7 +336,7 @@ def drive(run_dir: Path, run_cfg: dict[str, Any], env, setup: Setup, state: Any,
             plot_learning_curve(run_dir, rows, title, history, reference_returns(run_dir, run_cfg, env))
     bar.close()
     if is_writer() and spent["chunk_s"]:
-        _append_jsonl(run_dir / TIMING_FILE, [timing_row(spent, time.time() - t0)])
+        append_jsonl(run_dir / TIMING_FILE, [timing_row(spent, time.time() - t0)])
     return state
 
 

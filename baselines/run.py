@@ -31,7 +31,6 @@ This module is the one place that knows a run directory: creating it (:func:`pre
 from __future__ import annotations
 
 import contextlib
-import fcntl
 import hashlib
 import json
 import os
@@ -48,6 +47,7 @@ from swarm_bench.baselines.checkpoint import load_latest
 from swarm_bench.baselines.config import AlgoConfig, check_algo
 from swarm_bench.baselines.train import Setup, make_setup, seed_keys, vmapped_init
 from swarm_bench.core.config import apply_overrides, to_dict
+from swarm_bench.core.io import try_lock, unlock
 from swarm_bench.registry import resolve, resolved_config
 
 RUN_FORMAT = "swarm-bench-run-v1"
@@ -210,19 +210,16 @@ def run_lock(run_dir: str | os.PathLike) -> Iterator[None]:
     A second writer fails at once with a ``ValueError`` (no waiting, no interleaved files).
     """
     path = Path(run_dir) / LOCK_NAME
-    fd = os.open(path, os.O_RDWR | os.O_CREAT, 0o666)
-    try:
-        fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
-    except BlockingIOError:
-        os.close(fd)
+    fd = try_lock(path)
+    if fd is None:
         raise ValueError(f"{run_dir} is being written by another swarm-bench process (it holds {path}); "
-                         "wait for it to finish, or use another directory") from None
+                         "wait for it to finish, or use another directory")
     try:
         os.ftruncate(fd, 0)
         os.write(fd, f"{os.getpid()}\n".encode())
         yield
     finally:
-        os.close(fd)  # closing releases the lock
+        unlock(fd)
 
 
 def build_from_config(run_cfg: dict[str, Any]) -> tuple[Any, Setup]:

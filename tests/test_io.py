@@ -51,3 +51,51 @@ def test_written_files_honour_the_umask(tmp_path, mask):
     finally:
         os.umask(old)
     assert stat.S_IMODE((tmp_path / "f.json").stat().st_mode) == 0o666 & ~mask
+
+
+def test_jsonl_append_read_and_damage(tmp_path):
+    from swarm_bench.core.io import append_jsonl, read_jsonl
+
+    path = tmp_path / "log.jsonl"
+    assert read_jsonl(path) == []
+    append_jsonl(path, [{"a": 1}, {"a": 2}])
+    append_jsonl(path, [{"a": 3}])
+    assert read_jsonl(path) == [{"a": 1}, {"a": 2}, {"a": 3}]
+    with pytest.raises(ValueError):
+        append_jsonl(path, [{"a": float("nan")}])  # NaN is not JSON: nothing is written
+    assert read_jsonl(path) == [{"a": 1}, {"a": 2}, {"a": 3}]
+    with open(path, "a") as fh:
+        fh.write('{"a": 4')  # a last line cut short by a kill: dropped
+    assert read_jsonl(path) == [{"a": 1}, {"a": 2}, {"a": 3}]
+    path.write_text('{"a": 1}\n{"a": \n{"a": 3}\n')  # damage inside the file: an error naming the line
+    with pytest.raises(ValueError, match=r"log.jsonl line 2 is not valid JSON"):
+        read_jsonl(path, what="run log")
+
+
+def test_try_lock_is_exclusive_and_non_blocking(tmp_path):
+    import subprocess
+    import sys
+
+    from swarm_bench.core.io import try_lock, unlock
+
+    path = tmp_path / "x.lock"
+    fd = try_lock(path)
+    assert fd is not None
+    probe = ("import sys; from swarm_bench.core.io import try_lock; "
+             "sys.exit(0 if try_lock(sys.argv[1]) is None else 1)")
+    assert subprocess.run([sys.executable, "-c", probe, str(path)], timeout=60).returncode == 0  # held
+    unlock(fd)
+    assert subprocess.run([sys.executable, "-c", probe, str(path)], timeout=60).returncode == 1  # free
+    unlock(None)
+
+
+def test_experiments_runner_and_workers_import_without_a_cycle():
+    """runner must not import workers (workers imports runner): each imports alone, in a fresh process."""
+    import subprocess
+    import sys
+
+    for mod in ("swarm_bench.experiments.runner", "swarm_bench.experiments.workers"):
+        code = (f"import sys; import {mod}; "
+                "sys.exit(1 if 'swarm_bench.experiments.workers' in sys.modules and "
+                f"'{mod}' == 'swarm_bench.experiments.runner' else 0)")
+        assert subprocess.run([sys.executable, "-c", code], timeout=120).returncode == 0, mod

@@ -204,3 +204,35 @@ def test_out_of_memory_in_train_names_the_largest_num_envs_that_fit(tmp_path, ca
     assert "out of device memory (RESOURCE_EXHAUSTED) with num_envs=8 x 2 seed(s)" in err
     assert f"the largest that fit was num_envs=2: delete {out} and train again with num_envs=2" in err
     assert tried == [8, 4, 2]  # the run, then halving until one update fits
+
+
+def _metrics_lines(d) -> list[str]:
+    return (d / "metrics.jsonl").read_text().splitlines(keepends=True)
+
+
+@pytest.mark.parametrize("edit,word", [
+    (lambda ls: ls[:1] + ls[3:], "are not the chunks 1, 2"),  # updates [1, 4]: lines cut out
+    (lambda ls: ls[:2] + ["{}\n"] + ls[2:], "row 3 has no integer 'update'"),
+    (lambda ls: ls[:2] + ['{"update": "3"}\n'] + ls[3:], "row 3 has no integer 'update'"),
+    (lambda ls: ls[:1] + ["not json\n"] + ls[1:], "line 2 is not valid JSON"),
+    (lambda ls: ls + ls[-1:], "rows are missing or repeated"),
+])
+def test_resume_refuses_a_metrics_log_with_holes(run, tmp_path, capsys, edit, word):
+    bad = _copy(run, tmp_path / "holes")
+    lines = _metrics_lines(bad)
+    assert [json.loads(x)["update"] for x in lines] == list(range(1, UPDATES + 1))
+    (bad / "metrics.jsonl").write_text("".join(edit(lines)))
+    assert cli.main(["train", "--resume", str(bad), "--no-progress"]) == 2
+    err = _one_line_error(capsys)
+    assert "metrics.jsonl" in err and word in err and "restore" in err
+
+
+def test_resume_drops_a_last_line_cut_by_a_kill(run, tmp_path, capsys):
+    """Killed while appending update 4's row (before its checkpoint): the resume redoes update 4."""
+    cut = _copy(run, tmp_path / "cut")
+    ckpt.list_checkpoints(cut / "checkpoints")[-1].unlink()
+    lines = _metrics_lines(cut)
+    (cut / "metrics.jsonl").write_text("".join(lines[:-1]) + lines[-1][:17])
+    assert cli.main(["train", "--resume", str(cut), "--no-progress"]) == 0
+    assert [json.loads(x)["update"] for x in _metrics_lines(cut)] == list(range(1, UPDATES + 1))
+    capsys.readouterr()

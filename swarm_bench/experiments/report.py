@@ -33,7 +33,7 @@ from typing import Any
 
 import numpy as np
 
-from swarm_bench.core.io import atomic_write_json, atomic_write_text
+from swarm_bench.core.io import atomic_write_json, atomic_write_text, read_jsonl
 from swarm_bench.experiments.runner import run_dir_of, status
 from swarm_bench.experiments.spec import Cell, Claim, Plan, plan_from_json
 
@@ -67,11 +67,9 @@ def eval_curves(run_dir: Path) -> tuple[np.ndarray, np.ndarray]:
     cfg = json.loads((run_dir / "config.json").read_text())
     seeds = [int(s) for s in cfg["seeds"]]
     by_step: dict[int, dict[int, float]] = {}
-    for line in (run_dir / "eval_history.jsonl").read_text().splitlines():
-        if line.strip():
-            row = json.loads(line)
-            by_step.setdefault(int(row["step"]), {})[int(row["seed"])] = float(
-                np.mean(row["metrics"]["team_return"]))
+    for row in read_jsonl(run_dir / "eval_history.jsonl", what="run log"):
+        by_step.setdefault(int(row["step"]), {})[int(row["seed"])] = float(
+            np.mean(row["metrics"]["team_return"]))
     steps = [s for s in sorted(by_step) if all(k in by_step[s] for k in seeds)]
     vals = np.array([[by_step[s][k] for s in steps] for k in seeds], np.float64)
     vals = vals.reshape(len(seeds), len(steps))
@@ -89,10 +87,9 @@ def train_max(run_dir: Path, window: int = PAPER_WINDOW) -> np.ndarray:
     path = run_dir / "train_episodes.jsonl"
     if not path.is_file():
         raise ValueError(f"{run_dir} has no train_episodes.jsonl (trained before episodes were logged)")
-    for line in path.read_text().splitlines():
-        if line.strip():
-            for acc, rets in zip(per_seed, json.loads(line)["team_return"], strict=True):
-                acc.extend(rets)
+    for row in read_jsonl(path, what="run log"):
+        for acc, rets in zip(per_seed, row["team_return"], strict=True):
+            acc.extend(rets)
     out = []
     for i, rets in enumerate(per_seed):
         if not rets:
@@ -260,18 +257,14 @@ def timing_section(out: Path, done: set[str], summary: dict[str, Any]) -> list[s
         if not path.is_file():
             continue
         timed += 1
-        for line in path.read_text().splitlines():
-            if line.strip():
-                row = json.loads(line)
-                for k in keys:
-                    total[k] += row.get(k) or 0.0
-                if row.get("compile_s") is None:
-                    one_chunk["sessions"] += 1
-                    one_chunk["first_chunk_s"] += row.get("first_chunk_s") or 0.0
-                    total["train_s"] -= row.get("first_chunk_s") or 0.0
-    sessions = []
-    if (out / SESSIONS_NAME).is_file():
-        sessions = [json.loads(x) for x in (out / SESSIONS_NAME).read_text().splitlines() if x.strip()]
+        for row in read_jsonl(path, what="timing log"):
+            for k in keys:
+                total[k] += row.get(k) or 0.0
+            if row.get("compile_s") is None:
+                one_chunk["sessions"] += 1
+                one_chunk["first_chunk_s"] += row.get("first_chunk_s") or 0.0
+                total["train_s"] -= row.get("first_chunk_s") or 0.0
+    sessions = read_jsonl(out / SESSIONS_NAME, what="sessions log")
     summary["timing"] = {"runs_timed": timed, **{k: round(v, 1) for k, v in total.items()},
                          "one_chunk_sessions": one_chunk["sessions"],
                          "one_chunk_first_chunk_s": round(one_chunk["first_chunk_s"], 1),

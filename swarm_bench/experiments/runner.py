@@ -28,13 +28,14 @@ from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
-from swarm_bench.core.io import atomic_write_json
+from swarm_bench.core.io import append_jsonl, atomic_write_json, try_lock, unlock
 from swarm_bench.experiments.spec import Cell, Plan
-from swarm_bench.experiments.workers import release, try_claim
 
 DONE_NAME = "experiment_done.json"
 #: One line per ``experiment run`` process (a single process, a worker, or the parent of workers).
 SESSIONS_NAME = "sessions.jsonl"
+#: Folder of the per-run claim locks of ``--jobs`` workers (:func:`try_claim`).
+CLAIMS_DIR = "claims"
 
 
 def enable_compilation_cache(cache_dir: str | Path) -> Path:
@@ -54,9 +55,23 @@ def enable_compilation_cache(cache_dir: str | Path) -> Path:
 
 def log_session(out: str | Path, row: dict[str, Any]) -> None:
     """Append one ``experiment run`` session's summary to ``OUT/sessions.jsonl`` (with its end time)."""
-    row = {"ended": time.strftime("%Y-%m-%dT%H:%M:%S%z"), **row}
-    with open(Path(out) / SESSIONS_NAME, "a") as f:
-        f.write(json.dumps(row) + "\n")
+    append_jsonl(Path(out) / SESSIONS_NAME, [{"ended": time.strftime("%Y-%m-%dT%H:%M:%S%z"), **row}])
+
+
+def try_claim(out: str | Path, run_id: str) -> int | None:
+    """Take ``run_id``'s claim lock ``OUT/claims/<run_id>.lock`` (:func:`swarm_bench.core.io.try_lock`).
+
+    Returns the descriptor holding it, or None when another worker holds it. It lives here,
+    beside the loop that uses it, so :mod:`.workers` imports the runner and not the reverse.
+    """
+    d = Path(out) / CLAIMS_DIR
+    d.mkdir(parents=True, exist_ok=True)
+    return try_lock(d / f"{run_id}.lock")
+
+
+def release(fd: int | None) -> None:
+    """Release a claim taken by :func:`try_claim` (None is a no-op)."""
+    unlock(fd)
 
 
 def run_dir_of(out: Path, run_id: str) -> Path:

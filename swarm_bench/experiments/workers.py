@@ -16,17 +16,17 @@ each run is still one process's seed-vmapped training.
 
 from __future__ import annotations
 
-import fcntl
 import os
 import subprocess
 import sys
 import threading
 import time
 from collections.abc import Callable, Sequence
-from pathlib import Path
 from typing import Any
 
-CLAIMS_DIR = "claims"
+# The claim locks and the sessions log belong to the runner's loop; re-exported here, where
+# the workers' side of the protocol is described. (The runner does not import this module.)
+from swarm_bench.experiments.runner import CLAIMS_DIR, log_session, release, try_claim  # noqa: F401
 
 #: Share of the GPU's memory the workers may take in all (each gets ``1 / N`` of it).
 GPU_MEMORY_SHARE = 0.9
@@ -55,26 +55,6 @@ def parse_jobs(text: str) -> int:
     if n < 1:
         raise ValueError(f"--jobs {text!r} must be 'auto' or a positive number of worker processes, e.g. 8")
     return n
-
-
-def try_claim(out: str | os.PathLike, run_id: str) -> int | None:
-    """Take ``run_id``'s claim lock; the open file descriptor, or ``None`` if another process holds it."""
-    d = Path(out) / CLAIMS_DIR
-    d.mkdir(parents=True, exist_ok=True)
-    fd = os.open(d / f"{run_id}.lock", os.O_RDWR | os.O_CREAT, 0o666)
-    try:
-        fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
-    except BlockingIOError:
-        os.close(fd)
-        return None
-    return fd
-
-
-def release(fd: int | None) -> None:
-    """Release a claim taken by :func:`try_claim` (``None`` is a no-op)."""
-    if fd is not None:
-        fcntl.flock(fd, fcntl.LOCK_UN)
-        os.close(fd)
 
 
 def worker_env(jobs: int, base: dict[str, str] | None = None) -> dict[str, str]:
@@ -135,8 +115,6 @@ def run_workers(file: str, out: str, jobs: int, extra: Sequence[str] = (),
     for th in pumps:
         th.join(timeout=5)
     rc = max(p.wait() for p in procs)
-    from swarm_bench.experiments.runner import log_session
-
     log_session(out, {"process": "parent", "workers": jobs, "wall_s": round(time.time() - t0, 1),
                       "exit_code": rc})
     return rc
