@@ -27,6 +27,7 @@ nav:
       - lumberjacks-grid: tasks/lumberjacks-grid.md
   - Beliefs: beliefs.md
   - Rendering: rendering.md
+  - Gallery: gallery.md
   - Baselines and results: baselines.md
   - Experiments: experiments.md
   - Leaderboard: leaderboard.md

@@ -23,8 +23,16 @@ def test_docs_site_builds_strict_with_an_api_reference(tmp_path):
     # The reference is generated from the docstrings, not hand-written.
     assert "swarm_bench.registry.make" in api and "Timestep" in api
     assert (tmp_path / "site" / "search" / "search_index.json").is_file()
-    for page in ("install", "usage", "leaderboard", "performance", "tasks/catmouse-continuous"):
+    for page in ("install", "usage", "leaderboard", "performance", "tasks/catmouse-continuous", "gallery"):
         assert (tmp_path / "site" / page / "index.html").is_file(), page
+    # The gallery shows one figure of each kind, and every one of them is in the site.
+    gallery = (tmp_path / "site" / "gallery" / "index.html").read_text(encoding="utf-8")
+    for name in ("experiment-curves", "experiment-aggregate", "learning-curve", "compare", "still-continuous",
+                 "still-grid"):
+        assert f"img/gallery/{name}.png" in gallery, name
+        for ext in ("png", "svg"):
+            path = tmp_path / "site" / "img" / "gallery" / f"{name}.{ext}"
+            assert path.stat().st_size > 1000, (name, ext)
 
 
 def test_a_broken_link_or_an_unlisted_page_fails_the_build(tmp_path):
