@@ -16,7 +16,7 @@ import pytest
 ROOT = Path(__file__).resolve().parent.parent
 #: Where each installed package's files are in the checkout (pyproject's package-dir).
 SOURCES = {"swarm_bench": ROOT / "swarm_bench", "swarm_bench.baselines": ROOT / "baselines"}
-COMMANDS = ("list", "bench", "train", "eval", "render", "experiment", "leaderboard")
+COMMANDS = ("list", "bench", "train", "eval", "render", "curves", "experiment", "leaderboard")
 
 
 def _modules() -> dict[str, Path]:
