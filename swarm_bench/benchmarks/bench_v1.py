@@ -212,7 +212,10 @@ def part_settings(a) -> None:
     """What each physics setting costs (full step, 16 + 8, Warp, batch 32768 / DIV) and what it
     gives: soundness under bang-bang actions at 16 + 8 and, for some, 64 + 32 (--sound-batch)."""
     b = 32768 // DIV
+    keys = set(a.settings_keys.split(",")) if a.settings_keys else None
     for kw, big in SETTINGS:
+        if keys is not None and not set(kw) <= keys:
+            continue
         if time.time() - _T0 > a.budget_s:
             return
         env = _configured(16, 8, b, kw)
@@ -361,6 +364,65 @@ def part_stages(a) -> None:
          rate=b / _timeit(lambda k: reset(jax.random.split(k, b))[0].qpos, (jax.random.key(3),), a.reps))
 
 
+def _lever_env(n: int, m: int, batch: int, graph: str | None = None, broadphase: int | None = None,
+               nacon_x: float = 1.0, disable: tuple[str, ...] = ()):
+    """A Warp v1 env with one MJX-Warp lever changed: ``graph`` (CUDA graph capture mode name of
+    ``warp.JaxCallableGraphMode``, e.g. ``WARP_STAGED``), ``broadphase`` (MuJoCo Warp's
+    ``BroadphaseType``: 0 NXN, 1 SAP_TILE, 2 SAP_SEGMENTED) or ``nacon_x`` (contact and
+    constraint buffers that many times the planar bound) or ``disable`` (MuJoCo disable-flag
+    names without ``mjDSBL_``, for stages the scene has nothing for: results unchanged)."""
+    import copy
+
+    import mujoco
+    env = v1(n, m, WARP, batch)
+    if env.impl != "warp":
+        return env
+    from swarm_bench._mjx import mjx
+    if disable:
+        mj = copy.copy(env.mj_model)
+        for name in disable:
+            mj.opt.disableflags |= int(getattr(mujoco.mjtDisableBit, f"mjDSBL_{name}"))
+        env.mj_model, env.mjx_model = mj, mjx.put_model(mj, impl="warp")
+        per_env = 3 * (n + m + env.n_obstacles + 4) + 8
+        env._data0 = mjx.make_data(mj, impl="warp", naconmax=per_env * batch, njmax=per_env)
+    if graph is not None:
+        from mujoco.mjx.warp import types as mjxw_types
+        env.mjx_model = mjx.put_model(env.mj_model, impl="warp", graph_mode=getattr(mjxw_types.GraphMode, graph))
+    if broadphase is not None:
+        mm = env.mjx_model
+        env.mjx_model = mm.replace(opt=mm.opt.replace(_impl=mm.opt._impl.replace(broadphase=int(broadphase))))
+    if nacon_x != 1.0:
+        per_env = max(1, int(nacon_x * (3 * (n + m + env.n_obstacles + 4) + 8)))
+        env._data0 = mjx.make_data(env.mj_model, impl="warp", naconmax=per_env * batch, njmax=per_env)
+    return env
+
+
+#: MJX-Warp levers measured by ``--parts levers`` (full step, 16 + 8 and 64 + 32).
+LEVERS = ({}, {"graph": "WARP_STAGED"}, {"broadphase": 1}, {"broadphase": 2}, {"nacon_x": 0.5},
+          {"disable": ("LIMIT", "FRICTIONLOSS", "SPRING", "GRAVITY", "EQUALITY", "MIDPHASE")},
+          {"graph": "NONE"})
+
+
+def part_levers(a) -> None:
+    """Full-step rate (``Batched(AutoReset)``) under each of :data:`LEVERS`, at the sizes of
+    ``--lever-sizes`` (last batch of each), plus the soundness (bang) where contacts could be dropped
+    (``nacon_x`` < 1)."""
+    for n, m in [tuple(int(x) for x in z.split("+")) for z in a.lever_sizes.split(",")]:
+        b = SIZES[(n, m)][1][-1] // DIV
+        for kw in LEVERS:
+            if time.time() - _T0 > a.budget_s:
+                return
+            try:
+                row = dict(part="levers", lever=kw, cats=n, mice=m, batch=b,
+                           rate=env_rate(_lever_env(n, m, b, **kw), b, a.steps, a.reps))
+                if kw.get("nacon_x", 1.0) < 1.0:
+                    snd = measure(_lever_env(n, m, a.sound_batch, **kw), "bang", a.sound_batch, a.sound_steps)
+                    row.update(body_p999=snd["body_p999"], wall_p999=snd["wall_p999"])
+                emit(**row)
+            except Exception as e:  # noqa: BLE001  (an unsupported lever must not stop the others)
+                emit(part="levers", lever=kw, cats=n, mice=m, error=f"{type(e).__name__}: {e}"[:600])
+
+
 def part_speed(a) -> None:
     """Full env step: v1 (Warp; JAX at small sizes), v0 and MPE at every size, best batch each."""
     def one(who, n, m, b, fn):
@@ -373,6 +435,8 @@ def part_speed(a) -> None:
 
     for n, m in _sizes(a):
         _, batches = SIZES[(n, m)]
+        if a.batch_pick == "last":
+            batches = batches[-1:]
         for i, b in enumerate(x // DIV for x in batches):
             if time.time() - _T0 > a.budget_s:
                 return
@@ -403,6 +467,10 @@ def summary() -> str:
     if rows:
         out += (["", "| stage (16 + 8) | rate |", "|---|---|"]
                 + [f"| {r['stage']} | {f(r['rate'])} |" for r in rows])
+    rows = [r for r in _RESULTS if r.get("part") == "levers" and "rate" in r]
+    if rows:
+        out += (["", "| lever | scene | rate |", "|---|---|---|"]
+                + [f"| {r['lever'] or 'default'} | {r['cats']} + {r['mice']} | {f(r['rate'])} |" for r in rows])
     rows = [r for r in _RESULTS if r.get("part") == "settings"]
     if rows:
         out += ["", "| setting | 16+8 rate | 16+8 body/wall p99.9 mm | 64+32 body/wall p99.9 mm |",
@@ -427,7 +495,7 @@ def main(argv: list[str] | None = None) -> int:
     """Run the chosen ``--parts``; JSON lines on stdout, all rows in ``--out``."""
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     p.add_argument("--parts", default="speed,stages,sound,settings,agree",
-                   help="comma-separated, run in this order: speed, stages, sound, settings, agree, raw")
+                   help="comma-separated, run in this order: speed, stages, sound, settings, agree, raw, levers")
     p.add_argument("--sizes", default="3+2,16+8,32+16,64+32,128+64")
     p.add_argument("--steps", type=int, default=50)
     p.add_argument("--reps", type=int, default=2)
@@ -437,6 +505,10 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--agree-iterations", type=int, default=1)
     p.add_argument("--sound-batch", type=int, default=256)
     p.add_argument("--sound-steps", type=int, default=200, help="control steps per soundness episode")
+    p.add_argument("--lever-sizes", default="16+8,64+32", help="levers: sizes measured")
+    p.add_argument("--settings-keys", default="", help="settings: only rows whose keys are all in this list")
+    p.add_argument("--batch-pick", default="all", choices=("all", "last"),
+                   help="speed: every batch of a size, or only its largest")
     p.add_argument("--impl", default="warp", help="implementation measured as Warp (jax: CPU smoke test)")
     a = p.parse_args(argv)
     p_div = a.batch_div
@@ -446,7 +518,7 @@ def main(argv: list[str] | None = None) -> int:
          date=datetime.datetime.now(datetime.UTC).isoformat(timespec="minutes"),
          command=" ".join(["python -m", "swarm_bench.benchmarks.bench_v1", *sys.argv[1:]]))
     parts = {"raw": part_raw, "agree": part_agree, "sound": part_sound, "settings": part_settings,
-             "stages": part_stages, "speed": part_speed}
+             "stages": part_stages, "speed": part_speed, "levers": part_levers}
     for name in a.parts.split(","):
         if time.time() - _T0 > a.budget_s:
             emit(skipped=name)

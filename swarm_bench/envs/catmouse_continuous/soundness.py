@@ -7,12 +7,16 @@ stepping their last state, which is still physics) under four action sequences:
 
 - ``random``: uniform actions each step; ``bang``: +-1 per axis, flipping at random
   (the largest force changes); ``greedy``: v0's chase of the nearest seen mouse;
-- ``pile``: every cat drives at full force toward the arena centre (a crush of bodies).
+- ``pile``: every cat drives at full force toward the arena centre (a crush of bodies);
+- ``corner``: every cat drives bang-bang (+-1 per axis) toward the lower-left corner, each
+  axis flipping away from it with probability 0.2 per step (repeated impacts on two walls
+  and on the bodies already wedged there).
 
 Penetrations are measured at every control step from positions (``env.penetration``) and
 summarised over body-steps as a histogram carried through the scan (never as stacked scan
 outputs, which came back as zeros under MJX-Warp). Reported in metres: max and 99.9th
-percentile of body-body, wall and obstacle penetration, count of centres inside an obstacle
+percentile of body-body, wall and obstacle penetration, the body-steps deeper than the bar
+(``BAR_FRACTION`` of the smaller radius: ``*_over_bar``), count of centres inside an obstacle
 or outside the arena, and the largest kinetic energy of an env (J).
 """
 
@@ -27,7 +31,9 @@ import numpy as np
 
 #: Histogram of penetration depths: BINS bins of BIN metres (deeper values go to the last).
 BINS, BIN = 400, 0.00025
-POLICIES = ("random", "bang", "greedy", "pile")
+#: The soundness bar: penetration deeper than this fraction of the smaller body radius counts.
+BAR_FRACTION = 0.2
+POLICIES = ("random", "bang", "greedy", "pile", "corner")
 
 
 def _actions(env, policy: str, state, key: jax.Array, prev: jax.Array) -> jax.Array:
@@ -39,6 +45,9 @@ def _actions(env, policy: str, state, key: jax.Array, prev: jax.Array) -> jax.Ar
         return jnp.where(flip, -prev, prev)
     if policy == "greedy":
         return env.greedy_actions(state, key)
+    if policy == "corner":
+        away = jax.random.bernoulli(key, 0.2, env.action_shape)
+        return jnp.where(away, 1.0, -1.0)
     pos = state.qpos.reshape(-1, 2)[: env.num_agents]
     to_c = env.cfg.arena_size / 2 - pos
     return to_c / jnp.maximum(jnp.linalg.norm(to_c, axis=-1, keepdims=True), 1e-6)
@@ -46,13 +55,15 @@ def _actions(env, policy: str, state, key: jax.Array, prev: jax.Array) -> jax.Ar
 
 def measure(env, policy: str, batch: int, steps: int, seed: int = 0) -> dict:
     """Soundness summary (see the module docstring) of ``batch`` x ``steps`` under ``policy``."""
+    bar = BAR_FRACTION * min(env.cfg.cat_radius, env.cfg.mouse_radius)
+
     def one(key):
         k0, k1, k2 = jax.random.split(key, 3)
         state, _ = env.reset(k0)
         a0 = jnp.sign(jax.random.uniform(k1, env.action_shape, minval=-1.0, maxval=1.0))
 
         def body(carry, k):
-            state, prev, hist, mx, n_in, ke = carry
+            state, prev, hist, mx, n_in, ke, over = carry
             a = _actions(env, policy, state, k, prev)
             state, _ = env.step(state, a)
             pen = env.penetration(state)
@@ -60,24 +71,28 @@ def measure(env, policy: str, batch: int, steps: int, seed: int = 0) -> dict:
                 b = jnp.minimum((pen[name] / BIN).astype(jnp.int32), BINS - 1)
                 hist = hist.at[i].add(jnp.zeros(BINS, jnp.int32).at[b].add(1))
                 mx = mx.at[i].max(jnp.max(pen[name]))
+                over = over.at[i].add(jnp.sum(pen[name] > bar))
             n = env.num_agents
             v = state.qvel.reshape(-1, 2)
             mass = jnp.r_[jnp.full(n, 1.0), jnp.full(env.n_mice, env.cfg.mouse_mass)]
             ke = jnp.maximum(ke, 0.5 * jnp.sum(mass * jnp.sum(v * v, -1)))
-            return (state, a, hist, mx, n_in + jnp.sum(pen["inside"]), ke), None
+            return (state, a, hist, mx, n_in + jnp.sum(pen["inside"]), ke, over), None
 
-        init = (state, a0, jnp.zeros((3, BINS), jnp.int32), jnp.zeros(3), jnp.int32(0), jnp.float32(0))
-        (_, _, hist, mx, n_in, ke), _ = jax.lax.scan(body, init, jax.random.split(k2, steps))
-        return hist, mx, n_in, ke
+        init = (state, a0, jnp.zeros((3, BINS), jnp.int32), jnp.zeros(3), jnp.int32(0), jnp.float32(0),
+                jnp.zeros(3, jnp.int32))
+        (_, _, hist, mx, n_in, ke, over), _ = jax.lax.scan(body, init, jax.random.split(k2, steps))
+        return hist, mx, n_in, ke, over
 
     keys = jax.random.split(jax.random.key(seed), batch)
-    hist, mx, n_in, ke = jax.jit(jax.vmap(one))(keys)
+    hist, mx, n_in, ke, over = jax.jit(jax.vmap(one))(keys)
+    over = np.asarray(over).sum(0)
     hist = np.asarray(hist).sum(0)
     out = {"policy": policy, "batch": batch, "steps": steps, "body_steps": int(hist[0].sum())}
     for i, name in enumerate(("body", "wall", "obstacle")):
         cdf = np.cumsum(hist[i]) / hist[i].sum()
         out[f"{name}_p999"] = float((np.searchsorted(cdf, 0.999) + 1) * BIN)   # bin upper edge
         out[f"{name}_max"] = float(np.asarray(mx)[:, i].max())
+        out[f"{name}_over_bar"] = int(over[i])
     out["inside_or_outside"] = int(np.asarray(n_in).sum())
     out["max_kinetic_energy"] = float(np.asarray(ke).max())
     return out
