@@ -188,7 +188,7 @@ def _sizes(a) -> list[tuple[int, int]]:
 SETTINGS = (({}, True), ({"substeps": 3}, False), ({"substeps": 5}, True), ({"substeps": 2}, False),
             ({"iterations": 2}, True), ({"ls_iterations": 2}, False), ({"solver": "CG"}, False),
             ({"contact_dampratio": 0.7}, False), ({"contact_dmin": 0.95, "contact_dmax": 0.99}, False),
-            ({"substeps": 3, "iterations": 2}, True), ({"contacts_per_env_x": 2}, True),
+            ({"substeps": 3, "iterations": 2}, True), ({"contacts_per_env_x": 2}, True), ({"substeps": 6}, True),
             ({"unroll_substeps": False}, False))
 
 
