@@ -177,15 +177,35 @@ def start_run(run_dir: Path, run_cfg: dict[str, Any], env, setup: Setup, progres
     its lock (:func:`.run.run_lock`) until it returns.
     """
     check_new_run_dir(run_dir)
+    created = not run_dir.exists()
     if is_writer():
         run_dir.mkdir(parents=True, exist_ok=True)
     with _writing(run_dir):
         if is_writer():
             check_new_run_dir(run_dir)  # again under the lock: another process may have started here
             atomic_write_text(run_dir / "config.json", json.dumps(run_cfg, indent=1) + "\n")
-        state = vmapped_init(setup, seed_keys(run_cfg["seeds"]))
-        return drive(run_dir, run_cfg, env, setup, state, [], [], progress=progress, log=log,
-                     loggers=None if loggers is None else loggers(None))
+        try:
+            made = None if loggers is None else loggers(None)
+            state = vmapped_init(setup, seed_keys(run_cfg["seeds"]))
+        except Exception:
+            # Nothing was trained: leave the directory as it was (absent or empty), so the
+            # same command works once the cause (a missing logger extra, ...) is fixed,
+            # instead of being refused because config.json now owns the directory.
+            if is_writer():
+                _undo_start(run_dir, created)
+            raise
+        return drive(run_dir, run_cfg, env, setup, state, [], [], progress=progress, log=log, loggers=made)
+
+
+def _undo_start(run_dir: Path, created: bool) -> None:
+    """Remove what :func:`start_run` wrote before training began (the lock file included);
+    the directory itself too when :func:`start_run` created it."""
+    import shutil
+
+    for p in run_dir.iterdir():
+        shutil.rmtree(p) if p.is_dir() and not p.is_symlink() else p.unlink()
+    if created:
+        run_dir.rmdir()
 
 
 def _writing(run_dir: Path):

@@ -326,10 +326,14 @@ def split_overrides(task: str, items: dict[str, Any], algo: str) -> tuple[dict[s
         elif key in algo_keys:
             algo_ov[key] = value
         else:
+            from swarm_bench.baselines.config import algo_config
+
+            # The defaults shown are the ones the override would replace: the task file's
+            # params and the algorithm's own TOML defaults, not the config classes'.
             raise ValueError(
                 f"unknown override {key!r}: neither a parameter of task {spec.task_id} nor of algorithm "
-                f"{algo}.\nTask keys:\n{valid_keys_message(task_cls)}\n"
-                f"Algorithm keys:\n{valid_keys_message(AlgoConfig)}"
+                f"{algo}.\nTask keys:\n{valid_keys_message(resolved_config(spec, {}))}\n"
+                f"Algorithm keys:\n{valid_keys_message(algo_config(algo))}"
             )
     return task_ov, algo_ov
 

@@ -114,9 +114,18 @@ def test_lumberjacks_paper_code_never_starts_an_agent_on_a_tree():
 
 
 def test_paper_code_caps_episodes_at_50_steps_with_a_clear_error():
+    # The preset brings its own cap (issue 26): the task file's max_steps = 100 gives way to the
+    # paper-code table's 50, the same task (config hash) as passing max_steps=50 by hand.
+    env = swarm_bench.make("lumberjacks-grid", rules="paper-code")
+    assert env.cfg.max_steps == 50
+    by_hand = swarm_bench.make("lumberjacks-grid", rules="paper-code", max_steps=50)
+    assert env.config_hash == by_hand.config_hash
+    assert swarm_bench.make("lumberjacks-grid", rules="paper-code", max_steps=20).cfg.max_steps == 20
+    assert swarm_bench.make("lumberjacks-grid").cfg.max_steps == 100  # the swarm rules keep theirs
+    # An explicit conflicting max_steps still gets the clear error.
     with pytest.raises(ValueError, match=r"rules='paper-code' caps episodes at 50 steps.*max_steps=100; "
                                          r"pass max_steps=50"):
-        swarm_bench.make("lumberjacks-grid", rules="paper-code")
+        swarm_bench.make("lumberjacks-grid", rules="paper-code", max_steps=100)
     with pytest.raises(ValueError, match="max_steps=60"):
         swarm_bench.make("catmouse-grid", rules="paper-code", max_steps=60)
     with pytest.raises(ValueError, match="n_trees=16 fills all 16 cells"):

@@ -103,3 +103,61 @@ def test_gymnasium_does_not_call_a_stable_version_out_of_date():
         warnings.simplefilter("always")
         gymnasium.make(swarm_bench.registry.resolve("catmouse-continuous").gym_id).close()
     assert not [w for w in caught if "out of date" in str(w.message)], [str(w.message) for w in caught]
+
+
+@pytest.fixture
+def task_files(tmp_path, monkeypatch):
+    """A tasks/ folder with copies of the real task files (add broken ones to it)."""
+    import shutil
+
+    from swarm_bench.resources import tasks_dir
+
+    d = tmp_path / "tasks"
+    shutil.copytree(tasks_dir(), d)
+    monkeypatch.setattr(registry, "tasks_dir", lambda: d)
+    registry._load_specs.cache_clear()
+    yield d
+    monkeypatch.undo()
+    registry._load_specs.cache_clear()
+
+
+_GOOD = ('id = "catmouse-grid"\nversion = 5\nentry_point = "swarm_bench.envs.grid.catmouse:CatMouseGrid"\n'
+         'description = "x"\n')
+
+
+@pytest.mark.parametrize("name,text,asked,word", [
+    ("catmouse-grid-v9.toml", _GOOD.replace("version = 5", "version = 9.7"), "catmouse-grid-v9",
+     "version = 9.7 is not a non-negative TOML integer"),
+    ("catmouse-grid-v8.toml", _GOOD.replace("version = 5", 'version = "8"'), "catmouse-grid-v8",
+     "version = '8' is not"),
+    ("catmouse-grid-v7.toml", _GOOD + "params = [1\n", "catmouse-grid-v7", "is not valid TOML"),
+    ("catmouse-grid-v6.toml", _GOOD.replace("description", "desc"), "catmouse-grid-v6", "unknown key"),
+    ("lumberjacks-grid-v0-copy.toml",
+     'id = "lumberjacks-grid"\nversion = 0\n'
+     'entry_point = "swarm_bench.envs.grid.lumberjacks:LumberjacksGrid"\ndescription = "again"\n',
+     "lumberjacks-grid-v0", "declared by 2 task files"),
+])
+def test_malformed_task_file_names_itself_and_spares_the_others(task_files, name, text, asked, word):
+    (task_files / name).write_text(text)
+    with pytest.warns(registry.TaskFileWarning, match=word):
+        ids = registry.task_ids()
+    assert "catmouse-grid-v0" in ids and asked not in ids
+    assert swarm_bench.make("catmouse-grid-v0").config_hash == "7bffe1dec29f"  # valid tasks still work
+    assert swarm_bench.make("catmouse-grid").task_id == "catmouse-grid-v0"  # 9.7 never becomes v9
+    with pytest.raises(ValueError, match=word):
+        swarm_bench.make(asked)
+
+
+def test_unknown_class_is_a_clear_error_for_that_task_only(task_files, capsys):
+    (task_files / "catmouse-grid-v5.toml").write_text(_GOOD.replace("CatMouseGrid", "NoSuchClass"))
+    assert "catmouse-grid-v5" in registry.task_ids()
+    with pytest.raises(ValueError, match=r"task file catmouse-grid-v5.toml: entry_point .*NoSuchClass.* "
+                                         r"names no class"):
+        swarm_bench.make("catmouse-grid-v5")
+    (task_files / "catmouse-grid-v5.toml").write_text(_GOOD.replace("grid.catmouse", "grid.nosuchmodule"))
+    registry._load_specs.cache_clear()
+    with pytest.raises(ValueError, match="names no class"):
+        swarm_bench.make("catmouse-grid-v5")
+    with pytest.warns(registry.TaskFileWarning, match="catmouse-grid-v5"):
+        rows = registry.list_tasks()
+    assert {r["id"] for r in rows} >= {"catmouse-grid-v0", "lumberjacks-grid-v0"}

@@ -133,6 +133,38 @@ def test_override_routing_and_errors(capsys, tmp_path):
     assert not os.path.exists(out)
 
 
+def test_override_errors_show_the_algorithms_own_defaults(capsys):
+    """IPPO's TOML sets lr 5e-4 and 8 minibatches: the list of keys must say so, not the
+    AlgoConfig class's 3e-4 and 4 (and the task file's max_steps, not the class's)."""
+    with pytest.raises(ValueError) as exc:
+        split_overrides("catmouse-grid", {"bogus": "1"}, "ippo")
+    msg = str(exc.value)
+    assert "lr: float in [1e-07, 1.0] (default 0.0005)" in msg
+    assert "num_minibatches: int in [1, 1048576] (default 8)" in msg and "(default 0.0003)" not in msg
+    assert "max_steps: int in [1, 100000] (default 50)" in msg
+    assert cli.main(["train", "catmouse-grid", "--algo", "ippo", "algo.bogus=1", "--out", "/nonexist/x"]) == 2
+    err = capsys.readouterr().err
+    assert "unknown key 'bogus'" in err and "(default 0.0005)" in err and "(default 8)" in err
+
+
+def test_failed_start_leaves_no_run_directory(tmp_path, capsys, monkeypatch):
+    """A logger extra missing at start-up: the error, and nothing left behind, so the very
+    same command works once the extra is there (it used to be refused: config.json owned --out)."""
+    out = tmp_path / "run"
+    cmd = ["train", "catmouse-grid", *TINY, "--steps", "64", "--eval-episodes", "0", "--no-progress",
+           "--logger", "csv,tensorboard", "--out", str(out)]
+    monkeypatch.setitem(sys.modules, "tensorboardX", None)  # import tensorboardX raises ImportError
+    assert cli.main(cmd) == 2
+    assert "needs tensorboardX" in capsys.readouterr().err
+    assert not out.exists()
+    (tmp_path / "empty").mkdir()  # an empty --out given by the user stays, empty
+    assert cli.main([*cmd[:-1], str(tmp_path / "empty")]) == 2
+    assert list((tmp_path / "empty").iterdir()) == []
+    monkeypatch.undo()
+    capsys.readouterr()
+    assert cli.main(cmd) == 0 and (out / "config.json").is_file()
+
+
 def test_ippo_belief_trains_on_the_belief_task(tmp_path):
     out = tmp_path / "belief"
     assert cli.main(["train", "catmouse-grid", *TINY, "--algo", "ippo-belief", "--steps", "128",

@@ -34,8 +34,12 @@ def param(default: Any, *, lo: float | None = None, hi: float | None = None,
     return dataclasses.field(default=default, metadata=meta)
 
 
-def describe_field(f: dataclasses.Field) -> str:
-    """Human-readable ``name: type in range`` line for error messages and docs."""
+def describe_field(f: dataclasses.Field, default: Any = dataclasses.MISSING) -> str:
+    """Human-readable ``name: type in range (default ...)`` line for error messages and docs.
+
+    ``default`` overrides the field's class default in the text (an algorithm's or task
+    file's own default, which is what an override replaces).
+    """
     m = f.metadata
     typ = f.type if isinstance(f.type, str) else getattr(f.type, "__name__", str(f.type))
     rng = ""
@@ -47,12 +51,19 @@ def describe_field(f: dataclasses.Field) -> str:
         rng = f" in [{lo}, {hi}]"
         if m.get("allow"):
             rng += " or " + ", ".join(repr(a) for a in m["allow"])
-    return f"{f.name}: {typ}{rng} (default {f.default!r})"
+    shown = f.default if default is dataclasses.MISSING else default
+    return f"{f.name}: {typ}{rng} (default {shown!r})"
 
 
-def valid_keys_message(cfg_cls: type) -> str:
-    """All fields of ``cfg_cls`` with types and ranges, one per line."""
-    return "\n".join("  " + describe_field(f) for f in dataclasses.fields(cfg_cls))
+def valid_keys_message(cfg: Any) -> str:
+    """All fields of the config class ``cfg`` with types and ranges, one per line.
+
+    Given a config *instance*, its values are shown as the defaults: the defaults an
+    override really replaces (IPPO's ``lr`` 5e-4 from its TOML, not the class's 3e-4).
+    """
+    if isinstance(cfg, type):
+        return "\n".join("  " + describe_field(f) for f in dataclasses.fields(cfg))
+    return "\n".join("  " + describe_field(f, getattr(cfg, f.name)) for f in dataclasses.fields(cfg))
 
 
 def _coerce(f: dataclasses.Field, value: Any, owner: str) -> Any:
@@ -124,7 +135,7 @@ def apply_overrides(cfg: C, overrides: dict[str, Any], owner: str = "config") ->
             close = difflib.get_close_matches(key, list(fields), n=1)
             hint = f" Did you mean {close[0]!r}?" if close else ""
             raise ValueError(
-                f"{owner}: unknown key {key!r}.{hint} Valid keys:\n{valid_keys_message(type(cfg))}"
+                f"{owner}: unknown key {key!r}.{hint} Valid keys:\n{valid_keys_message(cfg)}"
             )
         v = _coerce(fields[key], value, owner)
         _check_range(fields[key], v, owner)
