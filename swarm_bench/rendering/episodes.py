@@ -26,12 +26,12 @@ def render_episodes(env, act_fn, params, out: str, episodes: int = 1, seed: int 
 
     from swarm_bench.rendering import render, rollout, write_video
     from swarm_bench.rendering.still import STILL_FORMATS, write_still
-    from swarm_bench.rendering.video import check_path
 
     ext = os.path.splitext(os.fspath(out))[1].lower()
     still = ext in STILL_FORMATS
-    if not still:
-        check_path(out)  # before minutes of work
+    if not still and ext not in (".mp4", ".gif"):  # before minutes of work
+        raise ValueError(f"cannot write {os.fspath(out)!r}: the output must end in .mp4, .gif, .png, .svg or "
+                         ".pdf (.mp4, .gif: a video of every frame; .png, .svg, .pdf: a still)")
     elif agent is not None:
         raise ValueError(f"--agent draws a belief panel, which stills ({', '.join(STILL_FORMATS)}) do not "
                          "have; write a .mp4 or .gif for beliefs")
