@@ -22,6 +22,7 @@ from flax import struct
 from swarm_bench._mjx import mjx
 from swarm_bench.core.config import param
 from swarm_bench.core.locality import locality_info, observation_mask, pairwise_distance
+from swarm_bench.core.neighbours import METHODS, knn
 from swarm_bench.core.spaces import layout_box
 from swarm_bench.core.types import (
     Env,
@@ -61,6 +62,17 @@ class CatMouseContinuousConfig:
     step_cost: float = param(-0.1, lo=-1e3, hi=0.0, doc="reward added to every cat every step")
     catch_reward: float = param(10.0, lo=0.0, hi=1e4, doc="reward per caught mouse per catching cat")
     shaping_coef: float = param(0.0, lo=0.0, hi=1e3, doc="per-step penalty per metre to nearest seen mouse")
+    # Size-invariant observations (issue 27). Added to existing versions with defaults that
+    # reproduce them exactly (``added=True``: config hashes stay as they were).
+    obs: str = param("dense", choices=("dense", "local"), added=True,
+                     doc="dense: a slot per cat and mouse (grows with N, M); local: K nearest of each")
+    k_neighbours: int = param(4, lo=1, hi=64, added=True,
+                              doc="obs=local: nearest cats and nearest uncaught mice each cat sees")
+    obs_id: bool = param(False, added=True, doc="obs=local: append the one-hot cat id (size-dependent)")
+    neighbour_search: str = param("auto", choices=METHODS, added=True,
+                                  doc="obs=local: auto/dense/grid (cell lists, O(N K))")
+    cell_capacity: int = param(16, lo=1, hi=4096, added=True,
+                               doc="grid search: slots per cell; overflow counted in info")
 
     def check(self) -> None:
         """Cross-field rules; raises ValueError naming the keys."""
@@ -116,10 +128,7 @@ class CatMouseContinuous(Env):
         self.scene_params = SceneParams(
             n, m, cfg.arena_size, cfg.cat_radius, cfg.mouse_radius, cfg.cat_max_speed,
             cfg.cat_response_time, cfg.control_dt / cfg.substeps)
-        self.mj_model = build_model(self.scene_params)
-        self.ids = layout(self.mj_model, n, m)   # joints/actuators in the documented order
-        self.mjx_model = mjx.put_model(self.mj_model)
-        self._data0 = mjx.make_data(self.mjx_model)
+        self._build_physics()
         radius = np.r_[np.full(n, cfg.cat_radius), np.full(m, cfg.mouse_radius)].astype(np.float32)
         self._lo = radius[:, None]                                      # [N+M, 1]
         self._hi = (cfg.arena_size - radius)[:, None]
@@ -127,17 +136,33 @@ class CatMouseContinuous(Env):
             self.action_space = gymnasium.spaces.Box(-1.0, 1.0, (2,), np.float32)
         else:
             self.action_space = gymnasium.spaces.Box(0.0, 1.0, (1,), np.float32)
-        self.obs_dim = 4 + n + 3 * (n - 1) + 4 * m
-        # Bounds by construction: positions / L lie in [0, 1] (walls clamp them); speeds /
-        # top speed in [-1, 1] (cat forces are capped at the terminal speed, mice move at
-        # most at their speed); seen entities are within obs_radius, so relative positions
-        # / obs_radius lie in [-1, 1] (0 when unseen); flags, one-hots and t / T in [0, 1].
-        self.observation_space = layout_box(
-            [(2, 0, 1), (2, -1, 1), (n, 0, 1)] + [(2, -1, 1), (1, 0, 1)] * (n - 1)
-            + [(2, -1, 1), (2, 0, 1)] * m)
+        if cfg.obs == "local":
+            k, ids = cfg.k_neighbours, n if cfg.obs_id else 0
+            self.obs_dim = 4 + ids + 10 * k
+            # Relative velocities are scaled by the largest closing speed of the pair (2 x cat
+            # top speed; cat + mouse top speed), so they lie in [-1, 1] like the rest.
+            self.observation_space = layout_box(
+                [(2, 0, 1), (2, -1, 1), (ids, 0, 1)] + [(4, -1, 1), (1, 0, 1)] * (2 * k))
+        else:
+            self.obs_dim = 4 + n + 3 * (n - 1) + 4 * m
+            # Bounds by construction: positions / L lie in [0, 1] (walls clamp them); speeds /
+            # top speed in [-1, 1] (cat forces are capped at the terminal speed, mice move at
+            # most at their speed); seen entities are within obs_radius, so relative positions
+            # / obs_radius lie in [-1, 1] (0 when unseen); flags, one-hots and t / T in [0, 1].
+            self.observation_space = layout_box(
+                [(2, 0, 1), (2, -1, 1), (n, 0, 1)] + [(2, -1, 1), (1, 0, 1)] * (n - 1)
+                + [(2, -1, 1), (2, 0, 1)] * m)
         self.global_state_size = 4 * n + 5 * m + 1
         self.global_state_space = layout_box(
             [(2 * n, 0, 1), (2 * n, -1, 1), (2 * m, 0, 1), (2 * m, -1, 1), (m + 1, 0, 1)])
+
+    def _build_physics(self) -> None:
+        """The MuJoCo model and MJX data template of the scene (a swarm variant that
+        integrates the same equations in plain JAX overrides this to build nothing)."""
+        self.mj_model = build_model(self.scene_params)
+        self.ids = layout(self.mj_model, self.num_agents, self.n_mice)   # documented joint order
+        self.mjx_model = mjx.put_model(self.mj_model)
+        self._data0 = mjx.make_data(self.mjx_model)
 
     # ------------------------------------------------------------------ API
     def reset(self, key: jax.Array) -> tuple[CatMouseState, Timestep]:
@@ -240,10 +265,44 @@ class CatMouseContinuous(Env):
             d = d.replace(qpos=p.reshape(-1), qvel=v.reshape(-1))
         return d.qpos, d.qvel
 
-    def _get_obs(self, state: CatMouseState) -> jax.Array:
-        """``[N, obs_dim]``: own pos/L, own vel/speed, one-hot id, other cats (rel/obs_r, seen),
-        mice (rel/obs_r, seen, caught); unseen entities have zero relative position."""
+    def _local_view(self, state) -> tuple[jax.Array, jax.Array]:
+        """``obs="local"``: ``([N, 10 K] features, overflow)``. For the K nearest other cats, then
+        the K nearest uncaught mice, within obs_radius (nearest first, ties to the lower
+        index): relative position / obs_radius, relative velocity / closing speed, seen flag;
+        empty slots are all zero (unseen). ``overflow``: int32 entities the grid search could
+        not hold (0 for the dense search), reported as ``info["neighbour_overflow"]``."""
         n, c = self.num_agents, self.cfg
+        pos, vel = state.qpos.reshape(-1, 2), state.qvel.reshape(-1, 2)
+        kw = dict(world_size=c.arena_size, cell_capacity=c.cell_capacity, method=c.neighbour_search)
+        near_c = knn(pos[:n], pos[:n], c.obs_radius, c.k_neighbours, exclude_self=True, **kw)
+        near_m = knn(pos[:n], pos[n:], c.obs_radius, c.k_neighbours, target_active=~state.caught, **kw)
+        inv_r = 1.0 / max(c.obs_radius, 1e-6)
+        mouse_top = max(c.mouse_speed, c.mouse_wander_speed)
+
+        def slots(idx, tpos, tvel, closing):
+            seen = (idx >= 0)[..., None]
+            j = jnp.maximum(idx, 0)
+            rel = (tpos[j] - pos[:n, None]) * inv_r
+            rv = (tvel[j] - vel[:n, None]) / max(closing, 1e-6)
+            return jnp.where(seen, jnp.concatenate([rel, rv, jnp.ones_like(rel[..., :1])], -1), 0.0)
+
+        cats = slots(near_c.index, pos[:n], vel[:n], 2 * c.cat_max_speed)
+        mice_f = slots(near_m.index, pos[n:], vel[n:], c.cat_max_speed + mouse_top)
+        feats = jnp.concatenate([cats, mice_f], axis=1).reshape(n, -1)
+        return feats.astype(jnp.float32), near_c.overflow + near_m.overflow
+
+    def _get_obs(self, state: CatMouseState) -> jax.Array:
+        """``[N, obs_dim]``. Dense (default): own pos/L, own vel/speed, one-hot id, other cats
+        (rel/obs_r, seen), mice (rel/obs_r, seen, caught); unseen entities have zero relative
+        position. Local: own pos/L, own vel/speed, the one-hot id only with ``obs_id``, then
+        :meth:`_local_view`'s features."""
+        n, c = self.num_agents, self.cfg
+        if c.obs == "local":
+            own = [state.qpos.reshape(-1, 2)[:n] / c.arena_size,
+                   state.qvel.reshape(-1, 2)[:n] / max(c.cat_max_speed, 1e-6)]
+            if c.obs_id:
+                own.append(jnp.eye(n, dtype=jnp.float32))
+            return jnp.concatenate([*own, self._local_view(state)[0]], -1).astype(jnp.float32)
         pos, vel = state.qpos.reshape(-1, 2), state.qvel.reshape(-1, 2)
         cat, mouse = pos[:n], pos[n:]
         inv_r = 1.0 / max(c.obs_radius, 1e-6)
@@ -287,6 +346,9 @@ class CatMouseContinuous(Env):
         info = locality_info(state.qpos.reshape(-1, 2)[:n], self.comm_radius, self.metric)
         info.update(caught=state.caught, n_caught=jnp.sum(state.caught).astype(jnp.int32),
                     invalid_actions=n_invalid, nonfinite=nonfinite)
+        if self.cfg.obs == "local":
+            # Recomputes _get_obs's searches; XLA merges the identical computations under jit.
+            info["neighbour_overflow"] = self._local_view(state)[1]
         info.update(reward_terms_info(terms, n))
         return Timestep(self._get_obs(state), total_reward(terms, n), terminated, truncated, info)
 
