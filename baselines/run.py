@@ -447,7 +447,10 @@ def write_run_eval(run_dir: str | os.PathLike, out: str | os.PathLike | None = N
                    n_boot: int = 2000) -> tuple[dict[str, Any], str]:
     """Evaluate a run directory (:func:`evaluate_run_dir`) and (re)write ``eval.json``.
 
-    The file goes into ``out`` (default: the run directory itself, under its lock).
+    The file goes into ``out``; by default into the run directory itself (under its
+    lock), or, when the run's ``eval.json`` holds evaluations made with other settings
+    (training evaluates 100 episodes), into ``RUN_DIR/<other_eval_dir(...)>/``, so
+    ``swarm-bench eval RUN_DIR`` always evaluates and never drops the training's record.
     Evaluation steps already in that file made the same way (task config hash,
     episodes, key set, gamma) are kept; the re-evaluated step is replaced. Returns
     ``(eval.json object, its path)``. ``ValueError`` for a bad setting, another run's
@@ -458,6 +461,11 @@ def write_run_eval(run_dir: str | os.PathLike, out: str | os.PathLike | None = N
 
     evaluation.check_eval_settings(episodes, eval_seed, gamma, batch_size, n_boot)
     run_dir = os.fspath(run_dir)
+    made = _eval_settings(os.path.join(run_dir, "eval.json"))
+    if out is None and made not in (None, (episodes, eval_seed, gamma)):
+        # The run's eval.json holds evaluations made another way (training's 100 episodes):
+        # rather than refuse (or drop them), this one gets a folder of its own in the run.
+        out = os.path.join(run_dir, other_eval_dir(episodes, eval_seed, gamma))
     target = os.fspath(out) if out is not None else run_dir
     _check_eval_target(run_dir, target, episodes, eval_seed, gamma)  # refuse early, not after minutes
     ev = evaluate_run_dir(run_dir, episodes=episodes, eval_seed=eval_seed, gamma=gamma, batch_size=batch_size)
@@ -491,6 +499,22 @@ def write_run_eval(run_dir: str | os.PathLike, out: str | os.PathLike | None = N
     return obj, path
 
 
+def other_eval_dir(episodes: int, eval_seed: int, gamma: float) -> str:
+    """Folder name (inside the run) of an evaluation made with other settings than the run's
+    ``eval.json``: ``eval_1000ep_key0`` (``_gamma0.9`` added for a gamma other than 0.99)."""
+    return f"eval_{episodes}ep_key{eval_seed}" + ("" if gamma == 0.99 else f"_gamma{gamma:g}")
+
+
+def _eval_settings(path: str) -> tuple[int, int, float] | None:
+    """``(episodes, eval_seed, gamma)`` an eval.json was made with; None when unreadable or absent."""
+    try:
+        with open(path) as fh:
+            meta = json.load(fh)["metadata"]
+        return (meta["episodes"], meta["eval_seed"], meta.get("gamma", 0.99))
+    except (OSError, ValueError, KeyError, TypeError):
+        return None
+
+
 def _check_eval_target(run_dir: str, out: str, episodes: int, eval_seed: int, gamma: float) -> None:
     """``ValueError`` when evaluating ``run_dir`` into ``out`` would replace a training run's ``eval.json``.
 
@@ -503,11 +527,8 @@ def _check_eval_target(run_dir: str, out: str, episodes: int, eval_seed: int, ga
         raise ValueError(f"--out {out} is another training run's directory; its eval.json belongs to that "
                          "run: give another --out")
     path = os.path.join(out, "eval.json")
-    try:
-        with open(path) as fh:
-            meta = json.load(fh)["metadata"]
-        made = (meta["episodes"], meta["eval_seed"], meta.get("gamma", 0.99))
-    except (OSError, ValueError, KeyError, TypeError):
+    made = _eval_settings(path)
+    if made is None:
         return  # nothing readable to lose
     if is_run and made != (episodes, eval_seed, gamma):
         raise ValueError(f"{path} holds the run's evaluations made with {made[0]} episodes, eval seed "

@@ -260,3 +260,13 @@ def test_board_versions_table_is_checked(tmp_path):
 def test_real_boards_are_recorded():
     for name in board_mod.board_names():
         board_mod.check_digest(board_mod.load_board(name))
+
+
+def test_validate_on_a_folder_without_submissions_fails(tmp_path, capsys):
+    from swarm_bench.cli import main
+
+    (tmp_path / "empty").mkdir()
+    (tmp_path / "empty" / "notes.txt").write_text("no submission here")
+    assert main(["leaderboard", "validate", str(tmp_path / "empty")]) == 2
+    err = capsys.readouterr().err
+    assert "holds no submission folder" in err and err.count("\n") == 1

@@ -169,14 +169,18 @@ def test_eval_never_replaces_a_training_runs_eval_json(run, tmp_path, capsys):
     training = {"metadata": {"source": "train", "episodes": 4, "eval_seed": 0}, "from": "training"}
     (mine / "eval.json").write_text(json.dumps(training))
     other_run = _copy(run, tmp_path / "other-run")
-    for argv in (["eval", str(mine), "--episodes", "2"],                          # another protocol
-                 ["eval", str(mine), "--episodes", "2", "--out", str(mine)],
+    for argv in (["eval", str(mine), "--episodes", "2", "--out", str(mine)],    # another protocol
                  ["eval", str(mine), "--episodes", "2", "--out", str(other_run)]):  # another run's dir
         assert cli.main(argv) == 2
         err = _one_line_error(capsys)
         assert "would replace them" in err or "another training run's directory" in err
     assert json.loads((mine / "eval.json").read_text()) == training
     assert not (other_run / "eval.json").exists()
+    # Without --out, the README's 'swarm-bench eval RUN_DIR' evaluates into a folder of its own.
+    assert cli.main(["eval", str(mine), "--episodes", "2", "--n-boot", "10"]) == 0
+    assert f"wrote {mine / 'eval_2ep_key0' / 'eval.json'}" in capsys.readouterr().out
+    assert json.loads((mine / "eval_2ep_key0" / "eval.json").read_text())["metadata"]["episodes"] == 2
+    assert json.loads((mine / "eval.json").read_text()) == training
     elsewhere = tmp_path / "elsewhere"
     assert cli.main(["eval", str(mine), "--episodes", "2", "--n-boot", "10", "--out", str(elsewhere)]) == 0
     assert json.loads((elsewhere / "eval.json").read_text())["metadata"]["episodes"] == 2

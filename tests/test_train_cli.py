@@ -178,3 +178,23 @@ def test_ippo_belief_trains_on_the_belief_task(tmp_path):
     rows = [json.loads(x) for x in (out / "metrics.jsonl").read_text().splitlines()]
     assert all(math.isfinite(v) for r in rows for v in r["loss"])
     assert all(np.all(np.isfinite(x)) for x in jax.tree.leaves(params[0]))
+
+
+def test_ctrl_c_on_the_mjx_task_exits_130_without_an_abort(tmp_path):
+    """SIGINT while the MJX task's training step compiles: the clean message and rc 130, never
+    'pure virtual method called' / a segfault from XLA threads torn down by the interpreter's exit.
+    Interrupted during compilation (XLA threads busy), so it takes seconds, not a training run."""
+    exe = os.path.join(os.path.dirname(sys.executable), "swarm-bench")
+    env = {**os.environ, "JAX_PLATFORMS": "cpu", "PYTHONUNBUFFERED": "1"}
+    proc = subprocess.Popen([exe, "train", "catmouse-continuous", "--steps", "100000", "--no-progress",
+                             "--eval-episodes", "0", "--out", str(tmp_path / "run"), *TINY],
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, env=env)
+    for line in proc.stdout:
+        if "compiling the training step" in line:
+            break
+    time.sleep(1.0)
+    proc.send_signal(signal.SIGINT)
+    _, err = proc.communicate(timeout=300)
+    assert proc.returncode == 130, err
+    assert "pure virtual" not in err and "terminate called" not in err and "Traceback" not in err
+    assert err.strip().splitlines() == [err.strip()] and "interrupted" in err, err

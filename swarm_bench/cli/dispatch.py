@@ -11,6 +11,7 @@ from __future__ import annotations
 import argparse
 import errno
 import importlib
+import os
 import sys
 
 from swarm_bench.core.device_memory import is_out_of_memory
@@ -81,6 +82,7 @@ def out_of_memory_line(args: argparse.Namespace) -> str:
 
 def main(argv: list[str] | None = None) -> int:
     """Entry point of the ``swarm-bench`` console script; returns the exit status."""
+    console = argv is None  # the console script / python -m swarm_bench.cli: this process is ours
     argv = sys.argv[1:] if argv is None else list(argv)
     command = next((a for a in argv if not a.startswith("-")), None)
     parser = build_parser(command if command in _COMMANDS else None)
@@ -113,4 +115,24 @@ def main(argv: list[str] | None = None) -> int:
         # say so and how to go on instead of a page of traceback.
         hint = getattr(args, "interrupt_hint", None)
         print(f"\nswarm-bench {args.command}: interrupted" + (f"; {hint}" if hint else ""), file=sys.stderr)
+        if console and "jax" in sys.modules:
+            _exit_now(130)
         return 130
+
+
+def _exit_now(code: int) -> None:
+    """End the process at once with ``code``, after flushing stdout and stderr.
+
+    After Ctrl-C, XLA's compiler and runtime threads may still be running (a program being
+    compiled, a dispatched chunk): a normal interpreter exit then destroys objects those
+    threads use, and the MJX task died with "pure virtual method called" (rc -6) or a
+    segfault after the clean message. ``os._exit`` skips that teardown. Nothing is lost:
+    every run file is written atomically or appended and fsynced, and the loggers were
+    closed on the way out (``swarm_bench.cli.train``).
+    """
+    for stream in (sys.stdout, sys.stderr):
+        try:
+            stream.flush()
+        except (OSError, ValueError):
+            pass
+    os._exit(code)

@@ -100,7 +100,6 @@ def run(args: argparse.Namespace) -> int:
 
     # Before anything touches a device: a multi-host run must see every host's devices.
     initialize_distributed(args.coordinator, args.num_processes, args.process_id)
-    from swarm_bench.baselines.driver import resume_run, start_run
     from swarm_bench.baselines.loggers import make_loggers
 
     progress = not args.no_progress
@@ -110,6 +109,18 @@ def run(args: argparse.Namespace) -> int:
     def loggers_for(run_dir: Path, run_cfg: dict, resume_step: int | None):
         opened.append(make_loggers(logger_names, run_dir, run_cfg, resume_step))
         return opened[-1]
+
+    try:
+        return _train(args, progress, logger_names, opened, loggers_for)
+    finally:
+        for lg in opened:  # also on Ctrl-C and errors: the logger files are complete up to there
+            lg.close()
+
+
+def _train(args: argparse.Namespace, progress: bool, logger_names: list[str], opened: list,
+           loggers_for) -> int:
+    """The body of :func:`run` (start or resume, then the video); ``opened`` loggers are closed by it."""
+    from swarm_bench.baselines.driver import resume_run, start_run
 
     if args.resume is not None:
         run_dir = args.run_dir = Path(args.resume)  # args.run_dir: read by swarm_bench.cli.dispatch on errors
@@ -143,16 +154,12 @@ def run(args: argparse.Namespace) -> int:
         start_run(run_dir, run_cfg, env, setup, progress=progress,
                   loggers=(lambda step: loggers_for(run_dir, run_cfg, step)) if logger_names else None)
     print(f"done: {run_dir}")
-    try:
-        if args.video:
-            from swarm_bench.baselines.run import write_run_video
+    if args.video:
+        from swarm_bench.baselines.run import write_run_video
 
-            video = write_run_video(run_dir)
-            for lg in opened:
-                lg.video(int(run_cfg["num_updates"]) * int(run_cfg["steps_per_update"]), video)
-    finally:
+        video = write_run_video(run_dir)
         for lg in opened:
-            lg.close()
+            lg.video(int(run_cfg["num_updates"]) * int(run_cfg["steps_per_update"]), video)
     return 0
 
 

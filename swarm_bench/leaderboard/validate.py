@@ -809,7 +809,7 @@ def validate_path(path: str | os.PathLike, board: Board | None = None) -> dict[s
     """``{folder: problems}`` for one submission folder or every folder inside ``path``.
 
     Hidden entries and plain files of a folder of submissions are skipped. Raises
-    ``ValueError`` when ``path`` does not exist.
+    ``ValueError`` when ``path`` does not exist or holds no folder at all.
     """
     p = Path(path)
     if not p.exists() and not p.is_symlink():
@@ -818,6 +818,9 @@ def validate_path(path: str | os.PathLike, board: Board | None = None) -> dict[s
         return {str(p): _validate_one(p, board)}
     folders = [c for c in sorted(p.iterdir())
                if not c.name.startswith(".") and (c.is_dir() or c.is_symlink())]
+    if not folders:  # "0 checked, 0 invalid" passed a gate that checked nothing
+        raise ValueError(f"{path} holds no submission folder (<yyyymmdd>_<slug>/ with a submission.json); "
+                         "give a submission folder or the folder holding them")
     reports = {str(c): _validate_one(c, board) for c in folders}
     _add_duplicates(folders, board, reports)
     return reports
