@@ -124,3 +124,21 @@ def test_unknown_logger_is_one_clear_error(tmp_path, capsys):
         make_loggers(["mlflow"], tmp_path, {})
     assert cli.main(["train", "catmouse-grid", "--logger", "tb", "--out", str(tmp_path / "x")]) == 2
     assert "unknown --logger 'tb'" in capsys.readouterr().err
+
+
+def test_tensorboard_extra_gives_the_tensorboard_command():
+    """docs/usage.md says: pip install 'swarm-bench[tensorboard]', then run 'tensorboard --logdir'."""
+    import re
+    import tomllib
+    from pathlib import Path
+
+    from packaging.requirements import Requirement
+
+    root = Path(__file__).resolve().parents[1]
+    extra = tomllib.loads((root / "pyproject.toml").read_text())["project"]["optional-dependencies"]
+    reqs = {Requirement(r).name.lower(): Requirement(r) for r in extra["tensorboard"]}
+    assert {"tensorboardx", "tensorboard"} <= set(reqs)
+    lock = (root / "requirements" / "dev.lock").read_text()
+    locked = re.search(r"^tensorboard==([0-9.]+) \\", lock, re.M).group(1)
+    assert locked in reqs["tensorboard"].specifier
+    assert "tensorboard --logdir" in (root / "docs" / "usage.md").read_text()
