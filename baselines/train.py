@@ -53,6 +53,11 @@ class Setup:
         tx: the optax optimiser (grad-norm clip + Adam, optionally annealed).
         placement: devices the run is spread over (:mod:`.parallel`); ``None`` is the
             default single device. It changes where arrays live, never the arithmetic.
+        rollout: the rollout :func:`train_update` runs, ``rollout(env, policy, params,
+            carry, num_steps) -> (carry, Transition)``: the per-step critic
+            (:func:`.rollout.rollout`, default) or :func:`.rollout.rollout_deferred` (the
+            critic once after the scan; the trainer harness times it). Part of
+            :func:`fingerprint`, so each choice compiles its own program.
     """
 
     env: Any
@@ -61,6 +66,7 @@ class Setup:
     num_updates: int
     tx: optax.GradientTransformation
     placement: Placement | None = None
+    rollout: Callable = rollout
 
     @property
     def steps_per_update(self) -> int:
@@ -151,7 +157,7 @@ def epoch_step(setup: Setup, carry: tuple[dict, Any, jax.Array],
 def train_update(setup: Setup, state: TrainState, _: Any = None) -> tuple[TrainState, dict[str, jax.Array]]:
     """One PPO update: rollout, GAE, ``update_epochs`` epochs of minibatch steps."""
     cfg = setup.cfg
-    carry, traj = rollout(setup.env, setup.policy, state.params, state.env, cfg.num_steps)
+    carry, traj = setup.rollout(setup.env, setup.policy, state.params, state.env, cfg.num_steps)
     adv, ret = advantages(setup, state.params, carry, traj)
     flat = lambda x: x.reshape((-1,) + x.shape[2:])  # [T, E, ...] -> [T*E, ...]
     batch = Batch(obs=flat(traj.obs), gs=flat(traj.gs), action=flat(traj.action),
@@ -236,7 +242,7 @@ def fingerprint(setup: Setup) -> tuple:
         env = getattr(env, "__dict__", {}).get("env")
     ident = setup.env.config_hash or id(setup.env)
     return (tuple(chain), setup.env.task_id, ident, setup.policy.algo, setup.cfg, setup.num_updates,
-            setup.placement)
+            setup.placement, setup.rollout)
 
 
 _JITTED: dict[tuple, Callable] = {}

@@ -94,3 +94,9 @@ def test_trainer_harness_times_a_chunk_and_its_phases(tmp_path, capsys):
     assert row["sps_all_seeds"] == pytest.approx(64 / row["chunk_s"])
     assert 0 < row["rollout_s"] and 0 < row["epochs_s"] and row["chunk_compile_plus_run_s"] > row["chunk_s"]
     assert "catmouse-grid/ippo" in capsys.readouterr().out
+    # The deferred rollout came through the run's Setup: no module global was patched, so
+    # every later training in this process still runs the per-step rollout.
+    from swarm_bench.baselines import rollout as R
+    from swarm_bench.baselines import train as T
+
+    assert T.rollout is R.rollout

@@ -16,6 +16,7 @@ alone), each a jitted, seed-vmapped scan whose outputs are consumed.
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import json
 import time
 
@@ -47,9 +48,10 @@ def profile(task: str, algo: str, task_over: dict, algo_over: dict, seeds: int, 
     from swarm_bench.baselines.run import new_run
 
     deferred = bool(algo_over.pop("x.deferred", False))
-    T.rollout = R.rollout_deferred if deferred else R.rollout  # the rollout train_update calls
-    T._JITTED.clear()
     _, env, setup = new_run(task, task_over, algo, algo_over, list(range(seeds)), 10**9, eval_episodes=0)
+    # The rollout is part of the run's Setup (and of its compile-cache key), not a module
+    # global patched for the whole process.
+    setup = dataclasses.replace(setup, rollout=R.rollout_deferred if deferred else R.rollout)
     spu = setup.steps_per_update
     keys = T.seed_keys(list(range(seeds)))
     t = time.perf_counter()
@@ -67,7 +69,7 @@ def profile(task: str, algo: str, task_over: dict, algo_over: dict, seeds: int, 
 
         def roll_only(state):
             def body(c, _):
-                c2, traj = T.rollout(setup.env, setup.policy, state.params, c, cfg.num_steps)
+                c2, traj = setup.rollout(setup.env, setup.policy, state.params, c, cfg.num_steps)
                 return c2, jnp.sum(traj.reward) + jnp.sum(traj.value)
             return jax.lax.scan(body, state.env, None, length=chunk)
 
@@ -75,7 +77,7 @@ def profile(task: str, algo: str, task_over: dict, algo_over: dict, seeds: int, 
         _, roll_s, _ = _timed(f_roll, states)
 
         def one_batch(state):
-            carry, traj = T.rollout(setup.env, setup.policy, state.params, state.env, cfg.num_steps)
+            carry, traj = setup.rollout(setup.env, setup.policy, state.params, state.env, cfg.num_steps)
             adv, ret = T.advantages(setup, state.params, carry, traj)
             flat = lambda x: x.reshape((-1,) + x.shape[2:])
             return Batch(obs=flat(traj.obs), gs=flat(traj.gs), action=flat(traj.action),
