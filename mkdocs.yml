@@ -32,6 +32,7 @@ nav:
   - Experiments: experiments.md
   - Leaderboard: leaderboard.md
   - Performance: performance.md
+  - Reliability: reliability.md
   - Architecture: architecture.md
   - API reference: api.md
 plugins:
