@@ -23,6 +23,7 @@ nav:
   - Tasks:
       - catmouse-continuous: tasks/catmouse-continuous.md
       - catmouse-continuous-v1 (contacts): tasks/catmouse-continuous-v1.md
+      - catmouse-swarm: tasks/catmouse-swarm.md
       - catmouse-grid: tasks/catmouse-grid.md
       - lumberjacks-grid: tasks/lumberjacks-grid.md
   - Beliefs: beliefs.md

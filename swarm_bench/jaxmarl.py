@@ -79,6 +79,8 @@ def env_class():
     import jax.numpy as jnp
     from flax import struct
 
+    from swarm_bench.core.locality import comm_adjacency
+
     mae, spaces_mod = jaxmarl_modules()
 
     @struct.dataclass
@@ -126,7 +128,7 @@ def env_class():
         # ------------------------------------------------------------ boundary
         def _wrap(self, inner, ts, done) -> SwarmJaxMARLState:
             steps = getattr(inner, "t", jnp.int32(0))
-            return SwarmJaxMARLState(inner, ts.obs, ts.info["comm"], ts.info["components"],
+            return SwarmJaxMARLState(inner, ts.obs, comm_adjacency(ts.info), ts.info["components"],
                                      jnp.asarray(done, bool), jnp.asarray(steps, jnp.int32))
 
         def _dict(self, x: jax.Array) -> dict[str, jax.Array]:

@@ -33,6 +33,7 @@ import numpy as np
 from gymnasium.utils import seeding
 from pettingzoo import ParallelEnv
 
+from swarm_bench.core.locality import comm_adjacency
 from swarm_bench.gymnasium import (
     RENDER_MODES,
     adapter_render,
@@ -179,7 +180,7 @@ class SwarmParallelEnv(ParallelEnv):
     def _split(self, ts) -> tuple[dict[str, np.ndarray], dict[str, dict[str, Any]]]:
         info = {k: np.asarray(v) for k, v in ts.info.items()}
         self.last_info = info
-        comm = info["comm"].astype(bool)
+        comm = np.asarray(comm_adjacency(info)).astype(bool)
         comp = info["components"]
         scalars = {k: v.item() for k, v in info.items()
                    if v.ndim == 0 and k not in ("comm", "components")}

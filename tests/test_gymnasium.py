@@ -136,7 +136,8 @@ def test_joint_view_matches_functional_env(task_id):
         np.testing.assert_allclose(info["agent_rewards"], np.asarray(ts.reward))
         assert reward == pytest.approx(float(np.sum(np.asarray(ts.reward))), rel=1e-6)
         assert term is bool(ts.terminated) and trunc is bool(ts.truncated)
-        np.testing.assert_array_equal(info["comm"], np.asarray(ts.info["comm"]))
+        comm_key = "comm" if "comm" in ts.info else "comm_neighbours"   # swarms: a neighbour table
+        np.testing.assert_array_equal(info[comm_key], np.asarray(ts.info[comm_key]))
         if term or trunc:
             assert t == SHORT - 1 or term
             break

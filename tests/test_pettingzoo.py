@@ -19,6 +19,7 @@ from pettingzoo.utils.conversions import parallel_to_aec
 from space_bounds import UNBOUNDED
 
 import swarm_bench
+from swarm_bench.core.locality import comm_adjacency
 from swarm_bench.gymnasium import draw_seeds
 from swarm_bench.pettingzoo import SwarmParallelEnv, parallel_env
 from swarm_bench.registry import resolve
@@ -77,10 +78,10 @@ def test_matches_functional_env(task_id):
     state, ts = f_reset(key)
     rng = np.random.default_rng(0)
     for t in range(SHORT):
+        comm = np.asarray(comm_adjacency(ts.info))   # [n, n], also from a swarm's neighbour table
         for i, a in enumerate(names):
             np.testing.assert_array_equal(obs[a], np.asarray(ts.obs[i]))
             assert obs[a].dtype == np.float32
-            comm = np.asarray(ts.info["comm"])
             assert infos[a]["comm_partners"] == [names[j] for j in range(len(names)) if comm[i, j]]
             assert a not in infos[a]["comm_partners"]
             assert infos[a]["component"] == int(ts.info["components"][i])

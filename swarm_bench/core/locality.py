@@ -179,3 +179,20 @@ def locality_info(pos: jax.Array, comm_radius: float | jax.Array, metric: str) -
     """The ``comm`` and ``components`` entries every task puts in ``Timestep.info``."""
     comm = communication_graph(pos, comm_radius, metric)
     return {"comm": comm, "components": connected_components(comm)}
+
+
+def comm_adjacency(info: dict) -> jax.Array:
+    """The ``[n, n]`` bool communication adjacency of a timestep's ``info``.
+
+    Dense tasks store it as ``info["comm"]``; swarm tasks store a neighbour table
+    ``info["comm_neighbours"]`` ``[n, K]`` int32 (``-1`` padding) instead, expanded here into
+    the symmetric adjacency (an edge listed by either end). ``O(n^2)``: for adapters and
+    rendering, not for hot paths.
+    """
+    if "comm" in info:
+        return jnp.asarray(info["comm"])
+    nb = jnp.asarray(info["comm_neighbours"])
+    n = nb.shape[-2]
+    rows = jnp.broadcast_to(jnp.arange(n)[:, None], nb.shape)
+    adj = jnp.zeros((n, n), bool).at[rows, jnp.where(nb >= 0, nb, n)].set(True, mode="drop")
+    return adj | adj.T

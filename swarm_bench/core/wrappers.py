@@ -140,7 +140,7 @@ class AutoReset(InnerStateWrapper):
         next_inner, (out_obs, comm, components) = chosen
         # Locality info describes the observation the agent will act on next.
         info = dict(ts.info)
-        info["comm"] = comm
+        info[_comm_key(info)] = comm
         info["components"] = components
         new_state = AutoResetState(
             inner=next_inner,
@@ -170,9 +170,15 @@ def _select(done: jax.Array, new: Any, old: Any) -> Any:
     return jax.tree.map(lambda x, y: jnp.where(done, x, y), new, old)
 
 
+def _comm_key(info: dict) -> str:
+    """``"comm"`` (``[n, n]`` adjacency), or ``"comm_neighbours"`` (``[n, K]`` table) for swarm
+    tasks, which store the communication graph sparsely."""
+    return "comm" if "comm" in info else "comm_neighbours"
+
+
 def _reset_view(ts: Timestep) -> tuple[jax.Array, jax.Array, jax.Array]:
     """What :meth:`AutoReset.finish` reads of a reset timestep: ``(obs, comm, components)``."""
-    return ts.obs, ts.info["comm"], ts.info["components"]
+    return ts.obs, ts.info[_comm_key(ts.info)], ts.info["components"]
 
 
 class Batched(Wrapper):

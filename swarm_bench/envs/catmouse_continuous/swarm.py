@@ -47,7 +47,7 @@ from swarm_bench.envs.catmouse_continuous.env import (
     CatMouseContinuousConfig,
     CatMouseState,
 )
-from swarm_bench.envs.catmouse_continuous.scene import CAT_MASS
+from swarm_bench.envs.catmouse_continuous.scene import CAT_MASS, build_model
 
 #: Most cats and mice per world.
 MAX_CATS, MAX_MICE = 4096, 2048
@@ -105,7 +105,16 @@ class CatMouseSwarm(CatMouseContinuous):
 
     def _build_physics(self) -> None:
         """Nothing to build: :meth:`_physics` integrates the scene's equations in JAX."""
-        self.mj_model = self.mjx_model = self._data0 = self.ids = None
+        self.mjx_model = self._data0 = self.ids = None
+        self._mj_model = None
+
+    @property
+    def mj_model(self):
+        """The MuJoCo scene of this swarm, for rendering only, built on first use (seconds
+        for hundreds of bodies; stepping never needs it)."""
+        if self._mj_model is None:
+            self._mj_model = build_model(self.scene_params)
+        return self._mj_model
 
     # ------------------------------------------------------------------ searches
     def _near(self, query, target, radius, k, **kw):
