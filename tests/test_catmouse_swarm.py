@@ -196,7 +196,7 @@ def test_swarm_auto_reset_batches_with_the_neighbour_table():
     env = Batched(AutoReset(swarm_bench.make("catmouse-swarm", n_cats=8, n_mice=4, max_steps=2)), 2)
     state, ts = jax.jit(env.reset)(jax.random.key(0))
     step = jax.jit(env.step)
-    for t in range(3):
+    for _ in range(3):
         state, ts = step(state, jnp.zeros((2, 8, 2)))
     assert "comm" not in ts.info and ts.info["comm_neighbours"].shape == (2, 8, 16)
     assert ts.obs.shape == (2, 8, 44) and bool(jnp.all(ts.info["episode_length"] >= 1))
