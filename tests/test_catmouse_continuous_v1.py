@@ -66,6 +66,41 @@ def test_cat_driven_into_wall_cannot_pass_it(env):
     assert traj[-1, 0, 1] > 2.2 and traj[:, 0, 0].min() >= R_CAT - TOL
 
 
+def test_fastest_bodies_into_walls_stay_within_the_bar(env):
+    """Tunnelling: a contact acts only inside the contact margin, so a body moves speed x dt into
+    a wall before it is pushed back; arriving in a control step's last substep leaves that depth
+    in the state the step returns. Each body's approach at its top speed (cats 1 m/s, mice
+    1.5 m/s: flee speed), toward four different walls at once, from 12 start offsets spanning
+    one control step; no returned state may have a body past the bar (at 4 substeps the mouse
+    sinks ~27 mm, MuJoCo's C engine agrees)."""
+    env, step, _ = env
+    c = env.cfg
+    worst = 0.0
+    for ph in np.linspace(0.0, 1.0, 12):
+        gap = lambda r, v: r + c.contact_margin + ph * v * c.control_dt + 1e-4  # noqa: E731,B023
+        # Cats 0 and 1 drive into the left and bottom walls; cat 2 chases mouse 0, which flees
+        # straight at the top wall (its servo keeps asking for 1.5 m/s until it touches).
+        top = c.arena_size - gap(R_MOUSE, 1.5)
+        cats = [[gap(R_CAT, 1.0), 2.0], [2.0, gap(R_CAT, 1.0)], [2.8, top - 0.45]]
+        s = state_of(env, cats, [[2.8, top], [3.6, 0.6]], cat_vel=[[-1.0, 0.0], [0.0, -1.0], [0.0, 1.0]])
+        s = s.replace(qvel=s.qvel.at[6:8].set(jnp.array([0.0, 1.5])))
+        _, _, traj = run(step, s, [[-1.0, 0.0], [0.0, -1.0], [0.0, 1.0]], 3)
+        r = np.array([R_CAT] * 3 + [R_MOUSE] * 2)[None, :, None]
+        worst = max(worst, float(np.max(np.maximum(r - traj, traj + r - c.arena_size))))
+    assert worst <= TOL, f"a body sank {1e3 * worst:.1f} mm into a wall (bar {1e3 * TOL:.1f} mm)"
+    assert worst > 0.0                    # they did reach the walls (the test is not vacuous)
+
+
+def test_substeps_that_let_bodies_tunnel_are_refused():
+    with pytest.raises(ValueError, match=r"raise substeps to >= 6"):
+        swarm_bench.make("catmouse-continuous-v1", substeps=4)
+    # Slower bodies need fewer substeps; the opt-out exists for measuring unsound settings.
+    assert swarm_bench.make("catmouse-continuous-v1", substeps=4, mouse_speed=1.0, mouse_wander_speed=0.5,
+                            impl="jax").cfg.substeps == 4
+    assert swarm_bench.make("catmouse-continuous-v1", substeps=2, allow_tunnelling=True,
+                            impl="jax").cfg.substeps == 2
+
+
 def test_cats_collide_with_each_other(env):
     env, step, _ = env
     s = state_of(env, [[1.0, 2.0], [1.6, 2.0], [0.5, 0.5]], FAR_MICE)

@@ -188,7 +188,7 @@ def _sizes(a) -> list[tuple[int, int]]:
 SETTINGS = (({}, True), ({"substeps": 3}, False), ({"substeps": 5}, True), ({"substeps": 2}, False),
             ({"iterations": 2}, True), ({"ls_iterations": 2}, False), ({"solver": "CG"}, False),
             ({"contact_dampratio": 0.7}, False), ({"contact_dmin": 0.95, "contact_dmax": 0.99}, False),
-            ({"substeps": 3, "iterations": 2}, True), ({"contacts_per_env_x": 2}, True), ({"substeps": 6}, True),
+            ({"substeps": 3, "iterations": 2}, True), ({"contacts_per_env_x": 2}, True), ({"substeps": 4}, True),
             ({"unroll_substeps": False}, False))
 
 
@@ -197,6 +197,8 @@ def _configured(n: int, m: int, batch: int, kw: dict):
     (Warp contact buffers that many times the planar bound: do dropped contacts matter?) and
     ``unroll_substeps`` (the substep loop as fori_loop or straight-line code)."""
     kw = dict(kw)
+    if "substeps" in kw:             # the sweep measures unsound substeps too (and says so)
+        kw["allow_tunnelling"] = True
     x, unroll = kw.pop("contacts_per_env_x", 1), kw.pop("unroll_substeps", None)
     env = v1(n, m, WARP, batch, **kw)
     if x != 1 and env.impl == "warp":

@@ -45,13 +45,17 @@ SPAWN_ROUNDS = 6
 SPAWN_RELAXED_ROUNDS = 2
 #: Free space kept at spawn between any two entities beyond contact distance, m.
 SPAWN_GAP = 0.02
+#: The soundness bar as a fraction of the smaller body radius (docs/tasks/catmouse-continuous-v1.md).
+TUNNEL_BAR_FRACTION = 0.2
 
 
 @dataclasses.dataclass(frozen=True)
 class CatMouseContactConfig(CatMouseContinuousConfig):
     """v0's parameters (same meaning) plus contact physics and obstacles (SI units)."""
 
-    substeps: int = param(4, lo=1, hi=100, doc="physics steps (mjx.step) per control step")
+    substeps: int = param(6, lo=1, hi=100, doc="physics steps (mjx.step) per control step; see the "
+                          "tunnelling rule in check()")
+    allow_tunnelling: bool = param(False, doc="skip the tunnelling rule (only to measure unsound settings)")
     n_obstacles: int = param(3, lo=0, hi=64, doc="static obstacles placed per episode")
     obstacle_min_radius: float = param(0.15, lo=0.01, hi=100.0, doc="smallest obstacle footprint radius, m")
     obstacle_max_radius: float = param(0.3, lo=0.01, hi=100.0, doc="largest obstacle footprint radius, m")
@@ -86,6 +90,20 @@ class CatMouseContactConfig(CatMouseContinuousConfig):
         if self.contact_dmin > self.contact_dmax:
             raise ValueError("contact_dmin must be <= contact_dmax (solimp impedance grows with depth)")
         dt = self.control_dt / self.substeps
+        # Tunnelling: a contact acts only once two surfaces are within the contact margin, so a
+        # body at speed v moves v * dt before its wall (or obstacle) contact can push back; the
+        # penetration that step is v * dt - margin (measured: MuJoCo's C engine, 1 mm agreement).
+        # The fastest body (a mouse at flee speed, a cat at top speed) must stay within the
+        # soundness bar: v * dt <= margin + 20% of the smaller radius.
+        v = max(self.cat_max_speed, self.mouse_speed, self.mouse_wander_speed)
+        bar = TUNNEL_BAR_FRACTION * min(self.cat_radius, self.mouse_radius)
+        if not self.allow_tunnelling and v * dt > self.contact_margin + bar + 1e-9:
+            need = math.ceil(v * self.control_dt / (self.contact_margin + bar) - 1e-9)
+            raise ValueError(
+                f"control_dt/substeps={dt:.4g} s lets the fastest body ({v} m/s) move {v * dt:.4f} m per "
+                f"physics step, past contact_margin + {TUNNEL_BAR_FRACTION:g} x the smaller radius = "
+                f"{self.contact_margin + bar:.4f} m before its contact acts (it would sink through walls); "
+                f"raise substeps to >= {need} (or pass allow_tunnelling=True to measure unsound settings)")
         if dt > self.mouse_response_time:
             raise ValueError(f"control_dt/substeps={dt} s exceeds mouse_response_time="
                              f"{self.mouse_response_time} s: the mouse servo would overshoot; raise substeps")
