@@ -188,8 +188,8 @@ def _sizes(a) -> list[tuple[int, int]]:
 SETTINGS = (({}, True), ({"substeps": 3}, False), ({"substeps": 5}, True), ({"substeps": 2}, False),
             ({"iterations": 2}, True), ({"ls_iterations": 2}, False), ({"solver": "CG"}, False),
             ({"contact_dampratio": 0.7}, False), ({"contact_dmin": 0.95, "contact_dmax": 0.99}, False),
-            ({"substeps": 3, "iterations": 2}, True), ({"contacts_per_env_x": 2}, True), ({"substeps": 4}, True),
-            ({"unroll_substeps": False}, False))
+            ({"substeps": 3, "iterations": 2}, True), ({"contacts_per_env_x": 2}, True),
+            ({"substeps": 4}, True), ({"unroll_substeps": False}, False))
 
 
 def _configured(n: int, m: int, batch: int, kw: dict):
@@ -389,7 +389,8 @@ def _lever_env(n: int, m: int, batch: int, graph: str | None = None, broadphase:
         env._data0 = mjx.make_data(mj, impl="warp", naconmax=per_env * batch, njmax=per_env)
     if graph is not None:
         from mujoco.mjx.warp import types as mjxw_types
-        env.mjx_model = mjx.put_model(env.mj_model, impl="warp", graph_mode=getattr(mjxw_types.GraphMode, graph))
+        mode = getattr(mjxw_types.GraphMode, graph)
+        env.mjx_model = mjx.put_model(env.mj_model, impl="warp", graph_mode=mode)
     if broadphase is not None:
         mm = env.mjx_model
         env.mjx_model = mm.replace(opt=mm.opt.replace(_impl=mm.opt._impl.replace(broadphase=int(broadphase))))
@@ -471,8 +472,8 @@ def summary() -> str:
                 + [f"| {r['stage']} | {f(r['rate'])} |" for r in rows])
     rows = [r for r in _RESULTS if r.get("part") == "levers" and "rate" in r]
     if rows:
-        out += (["", "| lever | scene | rate |", "|---|---|---|"]
-                + [f"| {r['lever'] or 'default'} | {r['cats']} + {r['mice']} | {f(r['rate'])} |" for r in rows])
+        out += ["", "| lever | scene | rate |", "|---|---|---|"]
+        out += [f"| {r['lever'] or 'default'} | {r['cats']} + {r['mice']} | {f(r['rate'])} |" for r in rows]
     rows = [r for r in _RESULTS if r.get("part") == "settings"]
     if rows:
         out += ["", "| setting | 16+8 rate | 16+8 body/wall p99.9 mm | 64+32 body/wall p99.9 mm |",
@@ -497,7 +498,8 @@ def main(argv: list[str] | None = None) -> int:
     """Run the chosen ``--parts``; JSON lines on stdout, all rows in ``--out``."""
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     p.add_argument("--parts", default="speed,stages,sound,settings,agree",
-                   help="comma-separated, run in this order: speed, stages, sound, settings, agree, raw, levers")
+                   help="comma-separated, run in this order: speed, stages, sound, settings, agree, raw, "
+                        "levers")
     p.add_argument("--sizes", default="3+2,16+8,32+16,64+32,128+64")
     p.add_argument("--steps", type=int, default=50)
     p.add_argument("--reps", type=int, default=2)
