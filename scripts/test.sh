@@ -7,7 +7,10 @@
 #   2. A fresh virtualenv .venv-test (never the Quickstart's .venv) with the exact, hashed
 #      lock requirements/dev.lock (what our numbers were measured with), then this checkout
 #      in editable mode without dependencies (everything came from the lock).
-#   3. pytest over the whole suite, on 2 workers (pytest-xdist).
+#      No bytecode is compiled at install (--no-compile): Python compiles the modules the
+#      tests import when they are first imported, instead of every file of every package.
+#   3. pytest over the whole suite, on 2 workers (pytest-xdist), printing its 25 slowest items
+#      (a slow new test is visible the day it lands).
 set -euo pipefail
 cd "$(dirname "$0")/.."
 
@@ -32,10 +35,15 @@ fi
 VENV=.venv-test
 rm -rf "$VENV"
 python3 -m venv "$VENV"
-"$VENV/bin/python" -m pip install -q --disable-pip-version-check --require-hashes -r requirements/dev.lock
-"$VENV/bin/python" -m pip install -q --disable-pip-version-check --require-hashes --no-deps \
+"$VENV/bin/python" -m pip install -q --disable-pip-version-check --no-compile \
+    --require-hashes -r requirements/dev.lock
+"$VENV/bin/python" -m pip install -q --disable-pip-version-check --no-compile --require-hashes --no-deps \
     -r requirements/nodeps.lock
 "$VENV/bin/python" -m pip install -q --disable-pip-version-check --no-deps --no-build-isolation -e .
+# The environment is complete: .ci/run starts the leaderboard checks beside the suite now.
+touch "$VENV/INSTALLED"
 # Two workers, one test file each at a time: most of the suite's time is single-threaded
-# JAX compilation, so the 2-core CI machine runs it in about half the wall time.
-exec "$VENV/bin/python" -m pytest -q -n 2 --dist loadfile "$@"
+# JAX compilation, so the 2-core CI machine runs it in about half the wall time. Each file
+# stays on one worker (its module fixtures compile once); tests/conftest.py starts the
+# slowest files first and shares compiled programs between the workers (docs/testing.md).
+exec "$VENV/bin/python" -m pytest -q -n 2 --dist loadfile --durations=25 "$@"
