@@ -79,10 +79,17 @@ def test_every_benchmark_harness_imports():
         assert mod.__doc__, name
 
 
-def test_trainer_harness_times_a_chunk_and_its_phases(tmp_path, capsys):
+def test_trainer_harness_times_a_chunk_and_its_phases(tmp_path, capsys, monkeypatch):
     import json
 
+    from swarm_bench.baselines import train as T
     from swarm_bench.benchmarks.trainer import main
+
+    # The harness swaps train.rollout (x.deferred) and clears the chunk cache to time the
+    # compilation: both are put back afterwards, so the later tests of this worker train with
+    # the per-step rollout and keep the programs they share.
+    monkeypatch.setattr(T, "rollout", T.rollout)
+    monkeypatch.setattr(T, "_JITTED", dict(T._JITTED))
 
     out = tmp_path / "trainer.json"
     tiny = "num_envs=4;num_steps=4;num_minibatches=1;update_epochs=1;hidden_layers=1;hidden_size=8"
