@@ -23,7 +23,8 @@ hash, and :func:`check_checkpoint` refuses one that does not match ``config.json
 
 This module is the one place that knows a run directory: creating it (:func:`prepare_run`,
 :func:`new_run`, :func:`check_new_run_dir`), locking it (:func:`run_lock`), loading it
-(:func:`read_run_config`, :func:`load_run`, :func:`load_policy`) and evaluating it
+(:func:`read_run_config`, :func:`load_run`, :func:`load_policy`, :func:`load_policy_at` at other task
+settings) and evaluating it
 (:func:`run_evaluator`, :func:`evaluate_run_dir`, :func:`write_run_eval`, :func:`write_run_video`).
 ``swarm-bench train``, ``eval``, ``render``, ``experiment`` and the leaderboard all go through it.
 """
@@ -281,6 +282,103 @@ def load_policy(run_dir: str | os.PathLike):
     return env, make_act_fn(setup), params, step
 
 
+def load_policy_at(run_dir: str | os.PathLike, overrides: dict[str, Any]):
+    """A run's trained policy, unchanged, on its task with other settings (e.g. another swarm size).
+
+    ``overrides`` (task parameters, e.g. ``{"n_cats": 256, "n_mice": 128}``) are applied over
+    the run's own task overrides; unknown keys and bad values get ``swarm_bench.make``'s
+    error. Returns ``(env, act_fn, params_by_seed, step)`` like :func:`load_policy`, with
+    ``env`` the task at the new settings and ``act_fn`` the run's actor built for it, the
+    parameters untouched. ``ValueError`` (one line, naming the fix) when the policy cannot
+    run there: a change of agent or target counts with an observation that depends on them
+    (``obs_size_invariant`` false, e.g. the dense observation), a one-hot agent id or one
+    network per agent, or a changed observation, global-state (centralised actors) or
+    action shape.
+    """
+    from swarm_bench.baselines.policy import make_actor_critic
+
+    if not overrides:
+        raise ValueError("--override needs at least one task setting, e.g. --override n_cats=256 n_mice=128")
+    run_cfg = read_run_config(run_dir)
+    task_id = run_cfg["task_id"]
+    # Built first: an unknown key or a bad value fails before any checkpoint is read.
+    target = swarm_bench.make(task_id, belief=bool(run_cfg["belief"]), **{**run_cfg["task_overrides"],
+                                                                           **overrides})
+    env, setup = build_from_config(run_cfg)
+    _check_transfer(run_dir, task_id, env, target, setup)  # before reading any weights
+    _, _, params, step = load_run(run_dir)
+    policy = make_actor_critic(target, run_cfg["algo"], setup.cfg)
+    want = jax.eval_shape(policy.init, jax.random.key(0))["actor"]
+    have = jax.tree.map(lambda x: jax.ShapeDtypeStruct(np.shape(x), x.dtype), params[min(params)]["actor"])
+    if jax.tree.structure(want) != jax.tree.structure(have) or jax.tree.leaves(want) != jax.tree.leaves(have):
+        raise ValueError(f"{run_dir}: the override changes the shapes of the run's actor network "
+                         f"(algo {run_cfg['algo']}); only settings that keep the policy's inputs and "
+                         "outputs can be evaluated")
+    return target, policy.act, params, step
+
+
+def _check_transfer(run_dir, task_id: str, env, target, setup: Setup) -> None:
+    """``ValueError`` naming the problem and the fix when ``setup``'s policy, trained on
+    ``env``, cannot act unchanged on ``target`` (see :func:`load_policy_at`)."""
+    import dataclasses
+
+    pol = setup.policy
+    inner = getattr(env, "unwrapped", env)
+    cfg, new_cfg = inner.cfg, getattr(target, "unwrapped", target).cfg
+    # Counts of agents and targets are the config's n_* fields (n_cats, n_mice, n_trees, ...).
+    resized = [f"{f.name} {getattr(cfg, f.name)} -> {getattr(new_cfg, f.name)}"
+               for f in dataclasses.fields(cfg)
+               if f.name.startswith("n_") and getattr(cfg, f.name) != getattr(new_cfg, f.name)]
+    if target.num_agents != env.num_agents and not resized:
+        resized = [f"agents {env.num_agents} -> {target.num_agents}"]
+    if resized and not getattr(inner, "obs_size_invariant", False):
+        obs = getattr(cfg, "obs", None)
+        what = f"obs={obs}" if obs else "its observation"
+        ident = " agent_id=false" if pol.use_id else ""
+        raise ValueError(f"{run_dir}: {task_id}'s observation ({what}, {pol.obs_dim} floats) depends on the "
+                         f"number of agents and targets, so the policy cannot run at {', '.join(resized)}; "
+                         f"train with a size-invariant observation (obs=local{ident}: catmouse-continuous "
+                         "v0/v1, catmouse-swarm) to evaluate at other sizes")
+    if resized and pol.use_id and target.num_agents != env.num_agents:
+        raise ValueError(f"{run_dir}: the policy reads a one-hot agent id of {env.num_agents} entries "
+                         f"(agent_id=true), so it cannot run at {', '.join(resized)}; train with "
+                         "agent_id=false to evaluate at other sizes")
+    if pol.independent and target.num_agents != env.num_agents:
+        raise ValueError(f"{run_dir}: every agent has its own network (shared_params=false), so the policy "
+                         f"cannot run at {', '.join(resized)}; train with shared_params=true agent_id=false")
+    if pol.actor_scope == "global" and target.global_state_size != env.global_state_size:
+        raise ValueError(f"{run_dir}: the {pol.algo} actor reads the global state ({env.global_state_size} "
+                         f"floats here, {target.global_state_size} with the override); use a decentralised "
+                         "actor (--algo ippo or mappo) with obs=local to evaluate at other sizes")
+    if tuple(target.observation_space.shape) != tuple(env.observation_space.shape):
+        raise ValueError(f"{run_dir}: the override changes the observation from {pol.obs_dim} to "
+                         f"{int(np.prod(target.observation_space.shape))} floats per agent; the policy's "
+                         "input is fixed: keep k_neighbours (and what else sets obs_dim) as trained")
+    if target.action_space != env.action_space:
+        raise ValueError(f"{run_dir}: the override changes the action space from {env.action_space} to "
+                         f"{target.action_space}; keep action_mode as trained")
+
+
+def typed_overrides(run_dir: str | os.PathLike, overrides: dict[str, Any]) -> dict[str, Any]:
+    """``overrides`` of the task of ``run_dir`` as the typed values they resolve to
+    (``{"n_cats": "256"}`` -> ``{"n_cats": 256}``); the task's ``ValueError`` for an unknown
+    key or a bad value (nothing is built or loaded)."""
+    run_cfg = read_run_config(run_dir)
+    spec = resolve(run_cfg["task_id"])
+    cfg = resolved_config(spec, {**run_cfg["task_overrides"], **overrides})
+    return {k: getattr(cfg, k) for k in overrides}
+
+
+def transfer_dir_name(overrides: dict[str, Any], episodes: int, eval_seed: int, gamma: float) -> str:
+    """Folder name (inside the run) of an evaluation at other task settings, e.g.
+    ``transfer_n_cats256_n_mice128_100ep_key0`` (keys sorted; ``_gamma0.9`` for gamma != 0.99)."""
+    import re
+
+    parts = "_".join(f"{k}{v}" for k, v in sorted(overrides.items()))
+    parts = re.sub(r"[^A-Za-z0-9_.+-]", "-", parts)[:120]  # a safe, bounded file name
+    return f"transfer_{parts}_{other_eval_dir(episodes, eval_seed, gamma)[5:]}"
+
+
 def make_act_fn(setup: Setup):
     """The deterministic evaluation policy of a run (shared by train-time and ``swarm-bench eval``)."""
     return setup.policy.act
@@ -397,10 +495,13 @@ def run_evaluator(env, setup: Setup, batch_size: int | None = None):
 
 
 def evaluate_run_dir(run_dir: str | os.PathLike, episodes: int = 1000, eval_seed: int = 0,
-                     gamma: float = 0.99, batch_size: int | None = None) -> dict[str, Any]:
+                     gamma: float = 0.99, batch_size: int | None = None,
+                     overrides: dict[str, Any] | None = None) -> dict[str, Any]:
     """Evaluate the latest checkpoint of every seed of a run directory (what ``eval RUN_DIR`` does).
 
     Every seed runs the same ``episodes`` episodes of evaluation key set ``eval_seed``.
+    With ``overrides`` (task parameters) the unchanged policy runs on the task at those
+    settings instead (:func:`load_policy_at`; ``env`` is then that task).
     Returns a dict with ``run_cfg`` (config.json), ``env``, ``params_by_seed``,
     ``step`` (env steps per seed the checkpoint was trained for), ``algo``,
     ``task_id``, ``config_hash`` and ``results`` (``{seed: evaluate() result}``, NumPy
@@ -424,7 +525,10 @@ def evaluate_run_dir(run_dir: str | os.PathLike, episodes: int = 1000, eval_seed
             run_cfg = json.load(fh)
     except json.JSONDecodeError as exc:
         raise ValueError(f"{cfg_path} is not valid JSON ({exc})") from None
-    env, act_fn, params_by_seed, step = baselines.load_policy(run_dir)
+    if overrides:
+        env, act_fn, params_by_seed, step = load_policy_at(run_dir, overrides)
+    else:
+        env, act_fn, params_by_seed, step = baselines.load_policy(run_dir)
     if not params_by_seed:
         raise ValueError(f"{run_dir!r} holds no trained parameters (no seeds)")
     runner = evaluation.make_evaluator(env, act_fn, gamma=gamma, batch_size=batch_size)
@@ -444,8 +548,12 @@ def evaluate_run_dir(run_dir: str | os.PathLike, episodes: int = 1000, eval_seed
 
 def write_run_eval(run_dir: str | os.PathLike, out: str | os.PathLike | None = None, episodes: int = 1000,
                    eval_seed: int = 0, gamma: float = 0.99, batch_size: int | None = None,
-                   n_boot: int = 2000) -> tuple[dict[str, Any], str]:
+                   n_boot: int = 2000, overrides: dict[str, Any] | None = None) -> tuple[dict[str, Any], str]:
     """Evaluate a run directory (:func:`evaluate_run_dir`) and (re)write ``eval.json``.
+
+    With ``overrides`` (task parameters, e.g. another swarm size: :func:`load_policy_at`)
+    the file goes into ``out`` or by default ``RUN_DIR/<transfer_dir_name(...)>/``, never
+    into the run's own ``eval.json``, and its metadata records the overrides.
 
     The file goes into ``out``; by default into the run directory itself (under its
     lock), or, when the run's ``eval.json`` holds evaluations made with other settings
@@ -462,13 +570,23 @@ def write_run_eval(run_dir: str | os.PathLike, out: str | os.PathLike | None = N
     evaluation.check_eval_settings(episodes, eval_seed, gamma, batch_size, n_boot)
     run_dir = os.fspath(run_dir)
     made = _eval_settings(os.path.join(run_dir, "eval.json"))
+    overrides = typed_overrides(run_dir, overrides) if overrides else {}
+    if overrides:
+        if out is None:
+            out = os.path.join(run_dir, transfer_dir_name(overrides, episodes, eval_seed, gamma))
+        elif os.path.realpath(out) == os.path.realpath(run_dir):
+            default = os.path.join(run_dir, transfer_dir_name(overrides, episodes, eval_seed, gamma))
+            raise ValueError(f"--out {out} is the run itself: an evaluation with --override goes elsewhere "
+                             f"(the run's eval.json holds its own task's results); drop --out for {default} "
+                             "or give another directory")
     if out is None and made not in (None, (episodes, eval_seed, gamma)):
         # The run's eval.json holds evaluations made another way (training's 100 episodes):
         # rather than refuse (or drop them), this one gets a folder of its own in the run.
         out = os.path.join(run_dir, other_eval_dir(episodes, eval_seed, gamma))
     target = os.fspath(out) if out is not None else run_dir
     _check_eval_target(run_dir, target, episodes, eval_seed, gamma)  # refuse early, not after minutes
-    ev = evaluate_run_dir(run_dir, episodes=episodes, eval_seed=eval_seed, gamma=gamma, batch_size=batch_size)
+    ev = evaluate_run_dir(run_dir, episodes=episodes, eval_seed=eval_seed, gamma=gamma, batch_size=batch_size,
+                          overrides=overrides)
     env, run_cfg, step, params_by_seed = ev["env"], ev["run_cfg"], ev["step"], ev["params_by_seed"]
     algo, task_id, config_hash = ev["algo"], ev["task_id"], ev["config_hash"]
     path = os.path.join(target, "eval.json")
@@ -491,6 +609,10 @@ def write_run_eval(run_dir: str | os.PathLike, out: str | os.PathLike | None = N
         "max_steps": env.cfg.max_steps,
         "trained_steps": int(step),
     }
+    if overrides:
+        meta["task_overrides"] = {**run_cfg.get("task_overrides", {}), **overrides}
+        meta["transfer"] = {"overrides": overrides, "trained_config_hash": run_cfg.get("task_config_hash"),
+                            "trained_task_overrides": run_cfg.get("task_overrides", {})}
     own = os.path.realpath(target) == os.path.realpath(run_dir)
     # A training process writing the run owns its eval.json meanwhile.
     with run_lock(run_dir) if own else contextlib.nullcontext():

@@ -2,12 +2,16 @@
 
 Two forms::
 
-    swarm-bench eval RUN_DIR [--episodes 1000]
+    swarm-bench eval RUN_DIR [--episodes 1000] [--override key=value ...]
     swarm-bench eval TASK [key=value ...] --policy {random,greedy} --out DIR [--seeds 10]
 
 The first loads the run with ``swarm_bench.baselines.load_policy`` and evaluates every
 training seed on the same evaluation key set ``--eval-seed`` (so all seeds and all
-algorithms face the same initial states), then (re)writes ``RUN_DIR/eval.json``. The
+algorithms face the same initial states), then (re)writes ``RUN_DIR/eval.json``. With
+``--override n_cats=256 n_mice=128`` the run's policy runs unchanged on its task at those
+settings (transfer to another swarm size; needs a size-invariant observation such as
+``obs=local``) and the file goes to ``RUN_DIR/transfer_<settings>_<episodes>ep_key<seed>/``
+(or ``--out``), never over the run's own. The
 second evaluates a scripted policy on ``--seeds`` independent evaluation key sets
 ``eval_seed, eval_seed + 1, ...`` (standing in for training seeds, so the statistics are
 computed the same way) and writes ``DIR/eval.json``. Task overrides (``key=value``)
@@ -25,6 +29,9 @@ from typing import Any
 # Kept here (not imported from swarm_bench.policies) so building the CLI parser stays
 # free of JAX imports; evaluate_scripted validates the name.
 _POLICY_NAMES = ("greedy", "random")
+#: Per-agent rows (return_agent_<i>) are printed only up to this many agents (a swarm's are
+#: in eval.json).
+_MAX_AGENT_ROWS = 16
 #: Metrics shown in the printed table, in this order (others follow alphabetically).
 _TABLE_ORDER = ("team_return", "discounted_return", "catch_rate", "episode_length", "belief_error")
 
@@ -35,6 +42,9 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
                    help="a run directory written by 'swarm-bench train', or a task id with --policy")
     p.add_argument("overrides", nargs="*", metavar="key=value",
                    help="task parameter overrides (only with --policy; put them right after TASK)")
+    p.add_argument("--override", nargs="+", action="extend", default=[], metavar="key=value",
+                   help="RUN_DIR only: evaluate the trained policy unchanged on its task with these "
+                        "settings, e.g. --override n_cats=256 n_mice=128 (size-invariant observations only)")
     p.add_argument("--policy", default=None, metavar="{" + ",".join(_POLICY_NAMES) + "}",
                    help="evaluate this scripted policy on TASK instead of a run directory")
     p.add_argument("--episodes", type=int, default=1000, help="evaluation episodes per seed (default 1000)")
@@ -60,14 +70,20 @@ def run(args: argparse.Namespace) -> int:
 
         if args.out is None:
             raise ValueError("--policy needs --out DIR (where eval.json is written)")
+        if args.override:
+            raise ValueError("--override is for a run directory; with --policy put key=value right after "
+                             "TASK")
         obj, path = evaluate_scripted(args.target, args.policy, args.out, parse_cli_overrides(args.overrides),
                                       seeds=args.seeds, **settings)
     else:
         from swarm_bench.baselines.run import write_run_eval
+        from swarm_bench.core.config import parse_cli_overrides
 
         if args.overrides:
-            raise ValueError("task overrides are only accepted with --policy; a run directory fixes its task")
-        obj, path = write_run_eval(args.target, args.out, **settings)
+            raise ValueError("task overrides are only accepted with --policy; to evaluate a run at other "
+                             f"settings use --override {' '.join(args.overrides)}")
+        obj, path = write_run_eval(args.target, args.out, overrides=parse_cli_overrides(args.override),
+                                   **settings)
     print(format_summary(obj["summary"]))
     print(f"wrote {path}")
     return 0
@@ -77,6 +93,9 @@ def format_summary(summary: dict[str, dict[str, Any]]) -> str:
     """Plain-text table: metric, mean, IQM, 95% CI of the mean, seeds x episodes."""
     names = [m for m in _TABLE_ORDER if m in summary]
     names += sorted(m for m in summary if m not in names)
+    per_agent = [m for m in names if m.startswith("return_agent_")]
+    if len(per_agent) > _MAX_AGENT_ROWS:
+        names = [m for m in names if m not in per_agent]
     rows = [("metric", "mean", "IQM", "95% CI", "seeds x episodes")]
     for m in names:
         s = summary[m]
@@ -86,5 +105,7 @@ def format_summary(summary: dict[str, dict[str, Any]]) -> str:
     widths = [max(len(r[i]) for r in rows) for i in range(len(rows[0]))]
     lines = ["  ".join(c.ljust(w) for c, w in zip(r, widths, strict=True)).rstrip() for r in rows]
     lines.insert(1, "  ".join("-" * w for w in widths))
-    lines.append("team_return / discounted_return: summed over all agents; return_agent_<i>: agent i alone")
+    lines.append("team_return / discounted_return: summed over all agents; return_agent_<i>: agent i alone"
+                 + (f" ({len(per_agent)} agents: in eval.json, not shown)" if len(per_agent) > _MAX_AGENT_ROWS
+                    else ""))
     return "\n".join(lines)

@@ -71,6 +71,10 @@ class Env:
     observation_space: Any
     action_space: Any
     global_state_size: int
+    #: True when one agent's observation has the same layout and meaning at every number of
+    #: agents and targets (e.g. K nearest neighbours, no one-hot id), so a policy trained at
+    #: one swarm size can be evaluated at another (``swarm-bench eval RUN --override``).
+    obs_size_invariant: bool = False
 
     def reset(self, key: jax.Array) -> tuple[Any, Timestep]:
         """Start an episode from ``key``; returns ``(state, timestep)``."""

@@ -156,6 +156,12 @@ class CatMouseContinuous(Env):
         self.global_state_space = layout_box(
             [(2 * n, 0, 1), (2 * n, -1, 1), (2 * m, 0, 1), (2 * m, -1, 1), (m + 1, 0, 1)])
 
+    @property
+    def obs_size_invariant(self) -> bool:
+        """True for ``obs="local"`` without ``obs_id``: the K-nearest layout does not depend on
+        ``n_cats`` or ``n_mice`` (the dense layout and the one-hot id do)."""
+        return self.cfg.obs == "local" and not self.cfg.obs_id
+
     def _build_physics(self) -> None:
         """The MuJoCo model and MJX data template of the scene (a swarm variant that
         integrates the same equations in plain JAX overrides this to build nothing)."""
