@@ -23,7 +23,16 @@ import numpy as np
 
 from swarm_bench.rendering import gl
 from swarm_bench.rendering.deps import need
-from swarm_bench.rendering.draw import CAUGHT, ArenaMap, component_colours
+from swarm_bench.rendering.draw import (
+    AGENT,
+    CAUGHT,
+    LABELS_UP_TO,
+    MIN_DOT_PX,
+    MOUSE,
+    ArenaMap,
+    component_colours,
+    swarm_style,
+)
 
 #: Height (m) of the flat overlays above the floor, below every body's top.
 _OVERLAY_Z = 0.004
@@ -32,6 +41,12 @@ _FLOOR_RGBA = (1.0, 1.0, 1.0, 1.0)
 _WALL_RGBA = (0.08, 0.08, 0.08, 1.0)
 #: Dashes per communication ring.
 _DASHES = 36
+def link_slots(n_agents: int) -> int:
+    """Scene slots kept for communication links: every pair up to 256 agents, else 32 per
+    agent (swarm tasks list at most ``comm_k`` = 16 neighbours per cat; a full ``n^2``
+    budget is a million geoms at 1,024 cats)."""
+    n = int(n_agents)
+    return n * (n - 1) // 2 if n <= 256 else 32 * n
 
 
 class ArenaRenderer:
@@ -74,7 +89,8 @@ class ArenaRenderer:
         self._mouse_rgba = m.geom_rgba[self._mouse_geoms[self._mouse_geoms >= 0]].copy()
         self._ctx = gl.context(self.size, self.size)
         n = inner.num_agents
-        self.scene = mujoco.MjvScene(m, maxgeom=m.ngeom + n * (2 + n) + 16)  # + disc, label, links
+        self.swarm = swarm_style(n)
+        self.scene = mujoco.MjvScene(m, maxgeom=m.ngeom + 2 * n + link_slots(n) + 16)  # + disc, label, links
         self.scene.flags[mujoco.mjtRndFlag.mjRND_SHADOW] = 0      # flat top view: shadows only blur
         self.scene.flags[mujoco.mjtRndFlag.mjRND_REFLECTION] = 0
         self.option = mujoco.MjvOption()
@@ -137,7 +153,30 @@ class ArenaRenderer:
         caught = None
         if target_pos is not None:
             caught = np.asarray(target_pos, np.float64)[~np.asarray(target_active, bool)]
-        return self._rings(self._rgb[::-1], np.asarray(agent_pos, np.float64), np.asarray(components), caught)
+        rgb = self._rgb[::-1]
+        if self.swarm:
+            return self._dots(rgb, np.asarray(agent_pos, np.float64), target_pos, target_active)
+        return self._rings(rgb, np.asarray(agent_pos, np.float64), np.asarray(components), caught)
+
+    def _dots(self, rgb: np.ndarray, pos: np.ndarray, target_pos, target_active) -> np.ndarray:
+        """Swarm style: every cat (and mouse, when positions are given) drawn as a dot of at
+        least :data:`MIN_DOT_PX` pixels over MuJoCo's bodies, caught mice grey."""
+        image = need("PIL.Image", "drawing frames")
+        draw = need("PIL.ImageDraw", "drawing frames")
+        im = image.fromarray(np.ascontiguousarray(rgb))
+        d = draw.Draw(im)
+        cfg = self.env.cfg
+        groups = []
+        if target_pos is not None:
+            on = np.asarray(target_active, bool)
+            tpos = np.asarray(target_pos, np.float64)
+            r_m = max(MIN_DOT_PX, self.map.metres(float(getattr(cfg, "mouse_radius", 0.08))))
+            groups += [(tpos[~on], r_m, CAUGHT), (tpos[on], r_m, MOUSE)]
+        groups.append((pos, max(MIN_DOT_PX, self.map.metres(float(getattr(cfg, "cat_radius", 0.1)))), AGENT))
+        for xy, r, colour in groups:
+            for cx, cy in self.map.to_pixel(xy):  # host-side drawing, one dot per body
+                d.ellipse((cx - r, cy - r, cx + r, cy + r), fill=colour)
+        return np.asarray(im)
 
     def _rings(self, rgb: np.ndarray, pos: np.ndarray, components: np.ndarray,
                caught: np.ndarray | None = None) -> np.ndarray:
@@ -187,21 +226,22 @@ class ArenaRenderer:
                                  np.r_[b, _OVERLAY_Z * 2])
 
     def _overlays(self, pos: np.ndarray, comm: np.ndarray, components: np.ndarray) -> None:
-        """Observation discs, communication links, id labels (host loop over agents:
-        rendering is host-side and n is small)."""
+        """Observation discs (not in the swarm style), communication links, id labels (up to
+        :data:`LABELS_UP_TO` agents); host loops over agents and links (rendering is host-side)."""
         env = self.env
         colours = component_colours(components) / 255.0
-        r = float(env.obs_radius)
-        width = self.map.extent / self.size * 2.5  # capsule radius: links about 5 pixels wide
-        for i, p in enumerate(pos):
-            c = colours[i]
-            if r > 0:
+        r = 0.0 if self.swarm else float(env.obs_radius)
+        px = 0.6 if self.swarm else 2.5  # capsule radius in pixels: links ~5 px wide, 1-2 in a swarm
+        width = self.map.extent / self.size * px
+        if r > 0:
+            for p, c in zip(pos, colours, strict=True):
                 self._add(mujoco.mjtGeom.mjGEOM_CYLINDER, [r, 0.0005, 0], np.r_[p, _OVERLAY_Z],
                           np.r_[c, 0.13])
-            for j in range(i + 1, len(pos)):
-                if comm[i, j]:
-                    self._line(p, pos[j], width, np.r_[c, 1.0])
-            label = self._add(mujoco.mjtGeom.mjGEOM_SPHERE, [1e-4, 0, 0],
-                              np.r_[p, 2 * float(getattr(env.cfg, "cat_radius", 0.1)) + 0.05], [0, 0, 0, 0])
-            if label is not None:
-                label.label = str(i)
+        for i, j in zip(*np.nonzero(np.triu(comm, 1)), strict=True):  # the links, never all n^2 pairs
+            self._line(pos[i], pos[j], width, np.r_[colours[i], 1.0])
+        if len(pos) <= LABELS_UP_TO:
+            z = 2 * float(getattr(env.cfg, "cat_radius", 0.1)) + 0.05
+            for i, p in enumerate(pos):
+                label = self._add(mujoco.mjtGeom.mjGEOM_SPHERE, [1e-4, 0, 0], np.r_[p, z], [0, 0, 0, 0])
+                if label is not None:
+                    label.label = str(i)

@@ -25,6 +25,21 @@ TEXT = (30, 30, 30)
 #: which mark agents and targets).
 COMPONENT = ((255, 127, 14), (148, 103, 189), (23, 190, 207), (188, 189, 34), (227, 119, 194),
              (140, 86, 75), (255, 187, 120), (197, 176, 213), (158, 218, 229), (219, 219, 141))
+#: Continuous frames: agents up to which each cat's id is drawn (more only cover the arena).
+LABELS_UP_TO = 32
+#: From this many agents on, continuous frames use the swarm style (:func:`swarm_style`).
+SWARM_FROM = 128
+#: Smallest body glyph of the swarm style, pixels of radius (a 0.1 m cat in a 64 m arena is
+#: under one pixel at 480 px).
+MIN_DOT_PX = 1.5
+
+
+def swarm_style(n_agents: int) -> bool:
+    """True when continuous frames of ``n_agents`` cats use the swarm style: no observation
+    discs or range rings (hundreds overlap into noise), links 1-2 px wide, no ids, every cat
+    and mouse a dot of at least :data:`MIN_DOT_PX` pixels (rendering.arena; frames.legend
+    lists only what is drawn)."""
+    return int(n_agents) >= SWARM_FROM
 
 
 def component_colour(label: int) -> tuple[int, int, int]:

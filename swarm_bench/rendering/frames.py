@@ -25,11 +25,13 @@ from swarm_bench.rendering.draw import (
     AGENT,
     CAUGHT,
     COMPONENT,
+    LABELS_UP_TO,
     MOUSE,
     TREE,
     LegendItem,
     side_panel,
     status_lines,
+    swarm_style,
 )
 
 #: Default board side in pixels.
@@ -158,15 +160,19 @@ def legend(env) -> list[LegendItem]:
 
     inner = getattr(env, "unwrapped", env)
     word = "observation radius" if env.metric == "euclidean" else "observation window"
-    items = [LegendItem("agent (id)", "circle", AGENT)]
+    # The continuous renderer's swarm style draws no ids, discs or rings (rendering.arena).
+    swarm = env.metric == "euclidean" and swarm_style(env.num_agents)
+    ids = env.metric != "euclidean" or env.num_agents <= LABELS_UP_TO
+    items = [LegendItem("agent (id)" if ids else "agent", "circle", AGENT)]
     if has_trees(inner):
         items += [LegendItem("tree (strength)", "square", TREE), LegendItem("cut tree", "square", CAUGHT)]
     else:
         items += [LegendItem("mouse", "circle" if env.metric == "euclidean" else "triangle", MOUSE),
-                  LegendItem("caught mouse", "cross", CAUGHT)]
+                  LegendItem("caught mouse", "circle" if swarm else "cross", CAUGHT)]
     comm_word = "comm radius" if env.metric == "euclidean" else "comm window"
-    items += [LegendItem(word, "disc", COMPONENT[0]), LegendItem(comm_word, "dashed", COMPONENT[0]),
-              LegendItem("comm link", "line", COMPONENT[0]),
+    if not swarm:
+        items += [LegendItem(word, "disc", COMPONENT[0]), LegendItem(comm_word, "dashed", COMPONENT[0])]
+    items += [LegendItem("comm link", "line", COMPONENT[0]),
               LegendItem("colour = component", "none", COMPONENT[1])]
     return items
 
