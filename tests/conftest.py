@@ -39,6 +39,24 @@ jax.config.update("jax_default_matmul_precision", "highest")
 # baseline in docs/performance.md); they start first, every other file follows in the usual
 # order. A new slow file shows up in the --durations list of every CI run: add it here.
 SLOW_FIRST = (
+    "test_catmouse_continuous_v1.py",  # ~720 s of the 53-min loaded baseline
+    "test_gymnasium.py",               # ~490 s
+    "test_baselines.py",               # ~400 s
+    "test_experiments.py",             # ~250 s
+    "test_bench.py",                   # ~210 s
+    "test_render_video.py",            # ~200 s
+    "test_rollout_digests.py",         # ~190 s
+    "test_pettingzoo.py",              # ~250 s, after test_gymnasium.py: it loads the same v0/v1 programs
+    "test_train_cli.py",
+    "test_catmouse_continuous.py",
+    "test_run_integrity.py",
+    "test_leaderboard_verify.py",
+    "test_catmouse_continuous_v1_spawn.py",
+    "test_parallel.py",
+    "test_belief_wrapper.py",
+    "test_leaderboard_submit.py",
+    "test_compile_once.py",
+    "test_xla_workaround.py",
 )
 
 
