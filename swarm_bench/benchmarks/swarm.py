@@ -105,6 +105,27 @@ def bench_steps(sizes: list[int], *, batch: int = 1, steps: int = 20, repeats: i
     return rows
 
 
+def add_mpe(rows: list[dict[str, Any]], *, max_cats: int = 1024, repeats: int = 3) -> None:
+    """Add JaxMARL MPE ``simple_tag`` (same cats and mice, no obstacles, continuous actions,
+    every output consumed) at each row's batch and steps, in this process, as
+    ``mpe_agent_steps_per_s`` (cats only, as ours) and ``ours_over_mpe``; rows above
+    ``max_cats`` (MPE's step is O(N^2) per world and its per-agent dicts trace slowly) or that
+    fail (e.g. out of memory) get ``mpe_error`` instead."""
+    from swarm_bench.benchmarks.bench_vs_mpe import bench_mpe
+
+    for r in rows:
+        if r["n_cats"] > max_cats:
+            r["mpe_error"] = f"not run above {max_cats} cats"
+            continue
+        try:
+            rate = bench_mpe(r["n_cats"], r["n_mice"], r["batch"], r["steps"], repeats)
+        except Exception as e:  # noqa: BLE001  (one size out of memory must not lose the others)
+            r["mpe_error"] = f"{type(e).__name__}: {e}"[:300]
+            continue
+        r["mpe_agent_steps_per_s"] = rate * r["n_cats"]
+        r["ours_over_mpe"] = r["agent_steps_per_s"] / r["mpe_agent_steps_per_s"]
+
+
 def main(argv: list[str] | None = None) -> None:
     """Command line of this module (see the module docstring)."""
     p = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
@@ -114,6 +135,8 @@ def main(argv: list[str] | None = None) -> None:
     p.add_argument("--steps", type=int, default=20, help="steps per timed scan (steps only)")
     p.add_argument("--repeats", type=int, default=3)
     p.add_argument("--out", default=None, help="also write the rows to this JSON file")
+    p.add_argument("--mpe", action="store_true", help="steps: also JaxMARL MPE simple_tag at each size")
+    p.add_argument("--mpe-max-cats", type=int, default=1024, help="steps: largest size MPE is run at")
     a = p.parse_args(argv)
     if a.what == "neighbours":
         sizes = [int(s) for s in (a.sizes or "16,32,64,128,256,512,1024,2048,4096").split(",")]
@@ -121,6 +144,8 @@ def main(argv: list[str] | None = None) -> None:
     else:
         sizes = [int(s) for s in (a.sizes or "64,256,1024,4096").split(",")]
         rows = bench_steps(sizes, batch=a.batch or 1, steps=a.steps, repeats=a.repeats)
+        if a.mpe:
+            add_mpe(rows, max_cats=a.mpe_max_cats, repeats=a.repeats)
     for r in rows:
         print(json.dumps(r), flush=True)
     summary: dict[str, Any] = {"what": a.what, "device": str(jax.devices()[0].device_kind),
@@ -129,8 +154,10 @@ def main(argv: list[str] | None = None) -> None:
         summary["exponent"] = fit_exponent([r["n_cats"] for r in rows], [r["best_s"] for r in rows])
         print(f"{'cats':>6s} {'mice':>6s} {'arena m':>8s} {'agent-steps/s':>14s} {'us/agent-step':>14s}")
         for r in rows:
+            mpe = (f" MPE {r['mpe_agent_steps_per_s']:.4g} ({r['ours_over_mpe']:.2f}x)"
+                   if "ours_over_mpe" in r else "")
             print(f"{r['n_cats']:6d} {r['n_mice']:6d} {r['arena_m']:8.1f} {r['agent_steps_per_s']:14.4g} "
-                  f"{r['us_per_agent_step']:14.3g}")
+                  f"{r['us_per_agent_step']:14.3g}{mpe}")
         print(f"time per env-step ~ N^{summary['exponent']:.2f} on {summary['device']}")
     else:
         print(f"{'N':>6s} {'grid ms':>9s} {'dense ms':>9s} {'grid/dense':>10s} {'overflow':>8s}")
