@@ -12,14 +12,24 @@ from typing import Any
 from swarm_bench.core.device_memory import is_out_of_memory
 
 
-def out_of_memory_line(run_dir: Any) -> str:
-    """The one-line error of a training run that ran out of device memory, with a setting that fits."""
+def out_of_memory_line(run_dir: Any, run_cfg: dict[str, Any] | None = None) -> str:
+    """The one-line error of a training run that ran out of device memory, with a setting that fits.
+
+    ``run_cfg``: the run's ``config.json`` content (read from ``run_dir`` when None). A run
+    that failed before training has already removed its directory, so the hint then says only
+    to train again.
+    """
+    from pathlib import Path
+
     from swarm_bench.baselines.run import read_run_config
 
-    run_cfg = read_run_config(run_dir)
+    if run_cfg is None:
+        run_cfg = read_run_config(run_dir)
     n, seeds = run_cfg["algo_config"]["num_envs"], len(run_cfg["seeds"])
     fit = largest_fitting_num_envs(run_cfg)
-    hint = (f"the largest that fit was num_envs={fit}: delete {run_dir} and train again with num_envs={fit}"
+    again = (f"delete {run_dir} and train again" if Path(run_dir).exists() and any(Path(run_dir).iterdir())
+             else "train again")
+    hint = (f"the largest that fit was num_envs={fit}: {again} with num_envs={fit}"
             if fit else "not even num_envs=1 fit: train fewer --seeds at once or use a larger device")
     return f"out of device memory (RESOURCE_EXHAUSTED) with num_envs={n} x {seeds} seed(s); {hint}"
 

@@ -133,8 +133,10 @@ def test_json_output_is_the_only_thing_on_stdout(tmp_path):
 
 def test_ctrl_c_during_train_exits_cleanly_with_the_resume_command(tmp_path):
     run_dir = tmp_path / "run"
+    # Steps enough that training cannot end before the signal (with the suite's shared
+    # compilation cache the program may load instead of compiling).
     env = {**os.environ, "JAX_PLATFORMS": "cpu", "PYTHONUNBUFFERED": "1"}
-    proc = subprocess.Popen([SWARM_BENCH, "train", "catmouse-grid", "--steps", "200000", "--no-progress",
+    proc = subprocess.Popen([SWARM_BENCH, "train", "catmouse-grid", "--steps", "100000000", "--no-progress",
                              "--eval-episodes", "0", "--out", str(run_dir), "num_envs=8"],
                             stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, env=env)
     deadline = time.time() + 240

@@ -206,7 +206,8 @@ def test_out_of_memory_in_train_names_the_largest_num_envs_that_fit(tmp_path, ca
     assert cli.main([*ARGS, "--out", str(out)]) == 2
     err = _one_line_error(capsys)
     assert "out of device memory (RESOURCE_EXHAUSTED) with num_envs=8 x 2 seed(s)" in err
-    assert f"the largest that fit was num_envs=2: delete {out} and train again with num_envs=2" in err
+    # It failed before training, so the directory is gone again: nothing to delete.
+    assert "the largest that fit was num_envs=2: train again with num_envs=2" in err and not out.exists()
     assert tried == [8, 4, 2]  # the run, then halving until one update fits
 
 

@@ -185,8 +185,12 @@ def test_ctrl_c_on_the_mjx_task_exits_130_without_an_abort(tmp_path):
     'pure virtual method called' / a segfault from XLA threads torn down by the interpreter's exit.
     Interrupted during compilation (XLA threads busy), so it takes seconds, not a training run."""
     exe = os.path.join(os.path.dirname(sys.executable), "swarm-bench")
-    env = {**os.environ, "JAX_PLATFORMS": "cpu", "PYTHONUNBUFFERED": "1"}
-    proc = subprocess.Popen([exe, "train", "catmouse-continuous", "--steps", "100000", "--no-progress",
+    # No persistent compilation cache (tests/conftest.py shares one): this test is about an
+    # interrupt *during* compilation, and a cached program would skip it (and let a short run
+    # finish before the signal). Steps enough that training cannot end first.
+    env = {**os.environ, "JAX_PLATFORMS": "cpu", "PYTHONUNBUFFERED": "1",
+           "JAX_ENABLE_COMPILATION_CACHE": "false"}
+    proc = subprocess.Popen([exe, "train", "catmouse-continuous", "--steps", "100000000", "--no-progress",
                              "--eval-episodes", "0", "--out", str(tmp_path / "run"), *TINY],
                             stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, env=env)
     for line in proc.stdout:

@@ -73,7 +73,7 @@ def out_of_memory_line(args: argparse.Namespace) -> str:
         from swarm_bench.baselines.memory import out_of_memory_line as train_line
 
         try:
-            return train_line(run_dir)
+            return train_line(run_dir, getattr(args, "run_cfg", None))
         except Exception:  # the search failed too: fall back to the general advice
             pass
     return ("out of device memory (RESOURCE_EXHAUSTED); run less at once: a smaller --batch (bench), "

@@ -144,7 +144,9 @@ def _train(args: argparse.Namespace, progress: bool, logger_names: list[str], op
             args.task, parse_cli_overrides(args.overrides), args.algo, seeds, total_steps=args.steps,
             eval_every=args.eval_every, eval_episodes=args.eval_episodes, devices=args.devices,
             split=args.split, out=args.out)
-        args.run_dir = run_dir  # read by swarm_bench.cli.dispatch on errors (out of memory: what fits)
+        # Read by swarm_bench.cli.dispatch on errors (out of memory: what fits); the config too,
+        # since a run that fails before training removes its directory again.
+        args.run_dir, args.run_cfg = run_dir, run_cfg
         # Read by swarm_bench.cli.dispatch on Ctrl-C: checkpoints are atomic, so resuming is safe.
         args.interrupt_hint = (f"its last checkpoint (if one was written) is kept: continue with "
                                f"'swarm-bench train --resume {run_dir}'")

@@ -48,6 +48,7 @@ _RULES: dict[str, Callable[[Any], tuple[float, float]]] = {
     "CatMouseGridConfig": _catmouse,
     "CatMouseContinuousConfig": _catmouse,
     "CatMouseContactConfig": _catmouse,
+    "CatMouseSwarmConfig": _catmouse,          # v0's rewards (a catch pays every catching cat)
     "LumberjacksConfig": _lumberjacks,
 }
 
