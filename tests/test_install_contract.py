@@ -131,6 +131,13 @@ def test_json_output_is_the_only_thing_on_stdout(tmp_path):
     assert "Failed to import" not in lst.stdout and lst.stdout.splitlines()[0].startswith("id")
 
 
+def _sigint_default() -> None:
+    """In the child before exec: SIGINT back to its default. A test run started in the
+    background of a non-interactive shell inherits SIGINT ignored, and Python then installs no
+    KeyboardInterrupt handler, so the signal this test sends would do nothing."""
+    signal.signal(signal.SIGINT, signal.SIG_DFL)
+
+
 def test_ctrl_c_during_train_exits_cleanly_with_the_resume_command(tmp_path):
     run_dir = tmp_path / "run"
     # Steps enough that training cannot end before the signal (with the suite's shared
@@ -138,7 +145,8 @@ def test_ctrl_c_during_train_exits_cleanly_with_the_resume_command(tmp_path):
     env = {**os.environ, "JAX_PLATFORMS": "cpu", "PYTHONUNBUFFERED": "1"}
     proc = subprocess.Popen([SWARM_BENCH, "train", "catmouse-grid", "--steps", "100000000", "--no-progress",
                              "--eval-episodes", "0", "--out", str(run_dir), "num_envs=8"],
-                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, env=env)
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, env=env,
+                            preexec_fn=_sigint_default)
     deadline = time.time() + 240
     seen = []
     for line in proc.stdout:  # wait until training has really started

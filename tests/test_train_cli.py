@@ -180,6 +180,13 @@ def test_ippo_belief_trains_on_the_belief_task(tmp_path):
     assert all(np.all(np.isfinite(x)) for x in jax.tree.leaves(params[0]))
 
 
+def _sigint_default() -> None:
+    """In the child before exec: SIGINT back to its default. A test run started in the
+    background of a non-interactive shell inherits SIGINT ignored, and Python then installs no
+    KeyboardInterrupt handler, so the signal this test sends would do nothing."""
+    signal.signal(signal.SIGINT, signal.SIG_DFL)
+
+
 def test_ctrl_c_on_the_mjx_task_exits_130_without_an_abort(tmp_path):
     """SIGINT while the MJX task's training step compiles: the clean message and rc 130, never
     'pure virtual method called' / a segfault from XLA threads torn down by the interpreter's exit.
@@ -192,7 +199,8 @@ def test_ctrl_c_on_the_mjx_task_exits_130_without_an_abort(tmp_path):
            "JAX_ENABLE_COMPILATION_CACHE": "false"}
     proc = subprocess.Popen([exe, "train", "catmouse-continuous", "--steps", "100000000", "--no-progress",
                              "--eval-episodes", "0", "--out", str(tmp_path / "run"), *TINY],
-                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, env=env)
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, env=env,
+                            preexec_fn=_sigint_default)
     for line in proc.stdout:
         if "compiling the training step" in line:
             break
