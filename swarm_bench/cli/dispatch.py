@@ -97,6 +97,8 @@ def main(argv: list[str] | None = None) -> int:
     if not getattr(args, "command", None):
         parser.print_help()
         return 2
+    if console:
+        _arm_interrupt_watchdog(args)
     try:
         return int(importlib.import_module(args._module).run(args) or 0)
     except ValueError as exc:  # bad user input: one clear line, no traceback
@@ -113,11 +115,60 @@ def main(argv: list[str] | None = None) -> int:
     except KeyboardInterrupt:
         # Ctrl-C: every file we write is replaced atomically, so nothing is half-written;
         # say so and how to go on instead of a page of traceback.
-        hint = getattr(args, "interrupt_hint", None)
-        print(f"\nswarm-bench {args.command}: interrupted" + (f"; {hint}" if hint else ""), file=sys.stderr)
+        print(_interrupted_line(args), file=sys.stderr)
         if console and "jax" in sys.modules:
             _exit_now(130)
         return 130
+
+
+#: Seconds after Ctrl-C before the process ends anyway (see :func:`_arm_interrupt_watchdog`).
+INTERRUPT_GRACE_S = 10.0
+
+
+def _interrupted_line(args: argparse.Namespace) -> str:
+    hint = getattr(args, "interrupt_hint", None)
+    return f"\nswarm-bench {args.command}: interrupted" + (f"; {hint}" if hint else "")
+
+
+def _arm_interrupt_watchdog(args: argparse.Namespace) -> None:
+    """Ctrl-C always ends the console process: the first SIGINT raises KeyboardInterrupt as
+    usual (the clean path below closes loggers) and starts a timer that, if the process is
+    still alive :data:`INTERRUPT_GRACE_S` seconds later, prints the same line and exits 130.
+    Why: Python raises the interrupt in whatever bytecode the main thread runs next, and
+    when that is a finaliser (``__del__``, a weakref callback: JAX runs many while it
+    compiles) the exception is printed as "ignored" and training carried on (seen in CI: a
+    Ctrl-C during compilation, then minutes of training); such a dropped interrupt now ends
+    the process at once (``sys.unraisablehook``). A SIGINT ignored by the parent (a
+    background job) stays ignored."""
+    import signal
+    import threading
+
+    if signal.getsignal(signal.SIGINT) is not signal.default_int_handler:
+        return
+    armed = []
+
+    def late() -> None:
+        print(_interrupted_line(args), file=sys.stderr)
+        _exit_now(130)
+
+    def on_sigint(signum, frame):
+        if not armed:
+            armed.append(threading.Timer(INTERRUPT_GRACE_S, late))
+            armed[0].daemon = True
+            armed[0].start()
+        raise KeyboardInterrupt
+
+    signal.signal(signal.SIGINT, on_sigint)
+    previous_hook = sys.unraisablehook
+
+    def unraisable(info) -> None:
+        # The interrupt surfaced in a finaliser, where Python prints and drops it: end now,
+        # cleanly, instead of training on until the timer fires.
+        if isinstance(info.exc_value, KeyboardInterrupt):
+            late()
+        previous_hook(info)
+
+    sys.unraisablehook = unraisable
 
 
 def _exit_now(code: int) -> None:
