@@ -71,8 +71,7 @@ def build_spec(p: SceneParams) -> mujoco.MjSpec:
         g.pos, g.size = pos, size
     spec.camera("top").pos = [half, half, 1.5 * p.arena_size]
 
-    damping = CAT_MASS / p.cat_response_time          # N s / m
-    gear = p.cat_max_speed * damping                   # N at |ctrl| = 1 -> terminal speed
+    damping, gear = cat_motor(p.cat_max_speed, p.cat_response_time)
     for i in range(p.n_cats):
         part = _load("cat.xml")
         body = part.body("cat")
@@ -90,6 +89,14 @@ def build_spec(p: SceneParams) -> mujoco.MjSpec:
         body.geoms[0].size = [p.mouse_radius, 0, 0]
         spec.worldbody.add_frame().attach_body(body, f"mouse{k}/", "")
     return spec
+
+
+def cat_motor(cat_max_speed: float, cat_response_time: float) -> tuple[float, float]:
+    """``(damping N s/m, gear N at |ctrl| = 1)`` of a cat's slide joints and motors: the
+    damping gives the response time ``CAT_MASS / damping``, the gear the terminal speed
+    ``gear / damping = cat_max_speed`` (m/s) under full control."""
+    damping = CAT_MASS / cat_response_time
+    return damping, cat_max_speed * damping
 
 
 def build_model(p: SceneParams) -> mujoco.MjModel:

@@ -47,7 +47,7 @@ from swarm_bench.envs.catmouse_continuous.env import (
     CatMouseContinuousConfig,
     CatMouseState,
 )
-from swarm_bench.envs.catmouse_continuous.scene import CAT_MASS, build_model
+from swarm_bench.envs.catmouse_continuous.scene import CAT_MASS, build_model, cat_motor
 
 #: Most cats and mice per world.
 MAX_CATS, MAX_MICE = 4096, 2048
@@ -99,8 +99,7 @@ class CatMouseSwarm(CatMouseContinuous):
         self.given_cfg = cfg
         super().__init__(dataclasses.replace(cfg, arena_size=cfg.side()))
         c = self.cfg
-        self._damping = CAT_MASS / c.cat_response_time          # N s / m, as scene.py sets it
-        self._gear = c.cat_max_speed * self._damping             # N at |ctrl| = 1
+        self._damping, self._gear = cat_motor(c.cat_max_speed, c.cat_response_time)  # as the scene
         self._dt = c.control_dt / c.substeps
 
     def _build_physics(self) -> None:
