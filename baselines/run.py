@@ -262,12 +262,19 @@ def load_run(run_dir: str | os.PathLike) -> tuple[Any, Setup, dict[int, Any], in
     """
     run_cfg = read_run_config(run_dir)
     env, setup = build_from_config(run_cfg)
+    params, step = _latest_params(run_dir, run_cfg, setup)
+    return env, setup, params, step
+
+
+def _latest_params(run_dir: str | os.PathLike, run_cfg: dict[str, Any],
+                   setup: Setup) -> tuple[dict[int, Any], int]:
+    """``({seed: params}, step)`` of the latest checkpoint of the run built as ``setup``
+    (:func:`load_run`'s checks)."""
     seeds = [int(s) for s in run_cfg["seeds"]]
     state, meta, path = load_latest(Path(run_dir) / "checkpoints", state_template(setup, seeds))
     check_checkpoint(meta, run_cfg, path)
     params = {s: seed_slice(state.params, i) for i, s in enumerate(seeds)}
-    step = int(meta["update"]) * setup.steps_per_update
-    return env, setup, params, step
+    return params, int(meta["update"]) * setup.steps_per_update
 
 
 def load_policy(run_dir: str | os.PathLike):
@@ -306,7 +313,7 @@ def load_policy_at(run_dir: str | os.PathLike, overrides: dict[str, Any]):
                                                                            **overrides})
     env, setup = build_from_config(run_cfg)
     _check_transfer(run_dir, task_id, env, target, setup)  # before reading any weights
-    _, _, params, step = load_run(run_dir)
+    params, step = _latest_params(run_dir, run_cfg, setup)
     policy = make_actor_critic(target, run_cfg["algo"], setup.cfg)
     want = jax.eval_shape(policy.init, jax.random.key(0))["actor"]
     have = jax.tree.map(lambda x: jax.ShapeDtypeStruct(np.shape(x), x.dtype), params[min(params)]["actor"])
