@@ -33,6 +33,7 @@ from swarm_bench.benchmarks.bench_vs_mpe import _import_simple_tag, _timeit, sta
 from swarm_bench.core.locality import locality_info
 from swarm_bench.core.wrappers import AutoReset, Batched
 from swarm_bench.envs.catmouse_continuous import mice
+from swarm_bench.envs.catmouse_continuous.contact import warp_contacts_per_env, warp_data
 from swarm_bench.envs.catmouse_continuous.soundness import measure
 
 #: (cats, mice) -> (arena side used for v1, batches tried). 64 + 32 needs a 6 m arena to pass
@@ -202,9 +203,7 @@ def _configured(n: int, m: int, batch: int, kw: dict):
     x, unroll = kw.pop("contacts_per_env_x", 1), kw.pop("unroll_substeps", None)
     env = v1(n, m, WARP, batch, **kw)
     if x != 1 and env.impl == "warp":
-        from swarm_bench._mjx import mjx
-        per_env = x * (3 * (n + m + env.n_obstacles + 4) + 8)
-        env._data0 = mjx.make_data(env.mj_model, impl="warp", naconmax=per_env * batch, njmax=per_env)
+        env._data0 = warp_data(env.mj_model, x * warp_contacts_per_env(n, m, env.n_obstacles), batch)
     if unroll is not None:
         env.unroll_substeps = unroll
     return env
@@ -385,8 +384,7 @@ def _lever_env(n: int, m: int, batch: int, graph: str | None = None, broadphase:
         for name in disable:
             mj.opt.disableflags |= int(getattr(mujoco.mjtDisableBit, f"mjDSBL_{name}"))
         env.mj_model, env.mjx_model = mj, mjx.put_model(mj, impl="warp")
-        per_env = 3 * (n + m + env.n_obstacles + 4) + 8
-        env._data0 = mjx.make_data(mj, impl="warp", naconmax=per_env * batch, njmax=per_env)
+        env._data0 = warp_data(mj, warp_contacts_per_env(n, m, env.n_obstacles), batch)
     if graph is not None:
         from mujoco.mjx.warp import types as mjxw_types
         mode = getattr(mjxw_types.GraphMode, graph)
@@ -395,8 +393,8 @@ def _lever_env(n: int, m: int, batch: int, graph: str | None = None, broadphase:
         mm = env.mjx_model
         env.mjx_model = mm.replace(opt=mm.opt.replace(_impl=mm.opt._impl.replace(broadphase=int(broadphase))))
     if nacon_x != 1.0:
-        per_env = max(1, int(nacon_x * (3 * (n + m + env.n_obstacles + 4) + 8)))
-        env._data0 = mjx.make_data(env.mj_model, impl="warp", naconmax=per_env * batch, njmax=per_env)
+        per_env = max(1, int(nacon_x * warp_contacts_per_env(n, m, env.n_obstacles)))
+        env._data0 = warp_data(env.mj_model, per_env, batch)
     return env
 
 

@@ -153,6 +153,23 @@ def resolve_impl(impl: str, n_bodies: int = WARP_FROM_BODIES) -> str:
     return impl
 
 
+def warp_contacts_per_env(n_cats: int, n_mice: int, n_obstacles: int) -> int:
+    """Contacts one env can hold at once, the bound Warp's buffers are sized by.
+
+    A contact graph of discs in the plane has at most 3 contacts per disc: the ``n_cats + n_mice``
+    bodies, ``n_obstacles`` obstacles and 4 walls, plus 8 of slack. Condim 1 gives one
+    constraint row per contact, so the same number is the rows per env (``njmax``)."""
+    return 3 * (n_cats + n_mice + n_obstacles + 4) + 8
+
+
+def warp_data(mj_model, per_env: int, n_envs: int):
+    """A template ``mjx.Data`` for Warp with room for ``per_env`` contacts (and rows) per env.
+
+    Warp sizes its contact buffer for all envs at once (``naconmax = per_env * n_envs``);
+    running more than ``n_envs`` envs overflows it."""
+    return mjx.make_data(mj_model, impl="warp", naconmax=per_env * n_envs, njmax=per_env)
+
+
 class CatMouseContact(CatMouseContinuous):
     """v0's cats and mice with MuJoCo contacts, actuated mice and static obstacles."""
 
@@ -180,12 +197,10 @@ class CatMouseContact(CatMouseContinuous):
         self.ids = None                     # v0's joint map does not apply (mice have actuators)
         self.impl = resolve_impl(c.impl, n + m)
         self.mjx_model = mjx.put_model(self.mj_model, impl=self.impl)
-        # Contacts per env are bounded by a planar contact graph (<= 3 x discs); Warp sizes its
-        # buffers for all envs at once, so the bound is multiplied by the most envs expected.
-        per_env = 3 * (n + m + k + 4) + 8
-        warp_kw = dict(naconmax=per_env * c.warp_max_envs, njmax=per_env) if self.impl == "warp" else {}
-        model = self.mj_model if self.impl == "warp" else self.mjx_model     # Warp wants an MjModel
-        self._data0 = mjx.make_data(model, impl=self.impl, **warp_kw)
+        # Warp sizes its contact buffers for all envs at once: the per-env bound times the most
+        # envs expected. Warp wants an MjModel.
+        self._data0 = (warp_data(self.mj_model, warp_contacts_per_env(n, m, k), c.warp_max_envs)
+                       if self.impl == "warp" else mjx.make_data(self.mjx_model, impl=self.impl))
         #: Substeps as straight-line code instead of a ``fori_loop``: under Warp each mjx.step is
         #: one FFI call, and a device loop around it costs a loop-condition round trip per
         #: substep; under MJX-JAX a step is a large graph, so unrolling multiplies compile time.
