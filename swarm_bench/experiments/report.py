@@ -34,11 +34,10 @@ from typing import Any
 import numpy as np
 
 from swarm_bench.core.io import atomic_write_json, atomic_write_text, read_jsonl
+from swarm_bench.experiments.reduce import PAPER_WINDOW  # the paper's metric's window (re-exported)
 from swarm_bench.experiments.runner import run_dir_of, status
 from swarm_bench.experiments.spec import Cell, Claim, Plan, plan_from_json
 
-#: The paper's metric: the best mean over this many consecutive training episodes.
-PAPER_WINDOW = 500
 #: Score name -> what the tables call it.
 SCORES = {"final": "final policy (evaluation)", "train_max": "the paper's metric: best mean over 500 "
           "consecutive training episodes", "auc": "mean over all evaluations"}
@@ -79,24 +78,23 @@ def eval_curves(run_dir: Path) -> tuple[np.ndarray, np.ndarray]:
 def train_max(run_dir: Path, window: int = PAPER_WINDOW) -> np.ndarray:
     """``[n_seeds]`` best mean team return over ``window`` consecutive training episodes.
 
-    Reads ``train_episodes.jsonl`` (episodes in training order); a seed with fewer than
-    ``window`` episodes scores the mean of all of them. ``ValueError`` when a seed has none.
+    Read from the run's ``reductions.json`` (:mod:`.reduce`, written when the run finished:
+    a run brought back from a GPU machine without its episode log still has the metric),
+    else computed from ``train_episodes.jsonl`` (episodes in training order); a seed with
+    fewer than ``window`` episodes scores the mean of all of them. ``ValueError`` when a seed
+    has none.
     """
+    from swarm_bench.experiments.reduce import best_window_mean, episode_returns, read_train_max
+
+    kept = read_train_max(run_dir, window)
+    if kept is not None:
+        return kept
     cfg = json.loads((run_dir / "config.json").read_text())
-    per_seed: list[list[float]] = [[] for _ in cfg["seeds"]]
-    path = run_dir / "train_episodes.jsonl"
-    if not path.is_file():
-        raise ValueError(f"{run_dir} has no train_episodes.jsonl (trained before episodes were logged)")
-    for row in read_jsonl(path, what="run log"):
-        for acc, rets in zip(per_seed, row["team_return"], strict=True):
-            acc.extend(rets)
     out = []
-    for i, rets in enumerate(per_seed):
-        if not rets:
-            raise ValueError(f"{run_dir}: seed {cfg['seeds'][i]} finished no training episode")
-        w = min(window, len(rets))
-        c = np.concatenate([[0.0], np.cumsum(np.asarray(rets, np.float64))])
-        out.append(float(np.max((c[w:] - c[:-w]) / w)))
+    for seed, rets in zip(cfg["seeds"], episode_returns(run_dir), strict=True):
+        if not rets.size:
+            raise ValueError(f"{run_dir}: seed {seed} finished no training episode")
+        out.append(best_window_mean(rets, window))
     return np.array(out)
 
 

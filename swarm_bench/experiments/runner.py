@@ -29,6 +29,7 @@ from pathlib import Path
 from typing import Any
 
 from swarm_bench.core.io import append_jsonl, atomic_write_json, try_lock, unlock
+from swarm_bench.experiments.reduce import write_reductions
 from swarm_bench.experiments.spec import Cell, Plan
 
 DONE_NAME = "experiment_done.json"
@@ -219,4 +220,7 @@ def _run_one(out: Path, rid: str, cell: Cell, where: str, progress: bool, log: C
         run_cfg["experiment_run_id"] = rid
         start_run(d, run_cfg, env, setup, progress=progress, log=log)
         counts["started"] += 1
+    # Reduced before the marker: a run marked done always has its reductions, so the big
+    # episode log and the checkpoints may be left behind (swarm_bench.jobs carries runs so).
+    write_reductions(d)
     atomic_write_json(d / DONE_NAME, {"run_id": rid, "finished": time.strftime("%Y-%m-%dT%H:%M:%S%z")})
