@@ -35,6 +35,7 @@ nav:
   - Performance: performance.md
   - Reliability: reliability.md
   - Architecture: architecture.md
+  - Testing: testing.md
   - API reference: api.md
 plugins:
   - search

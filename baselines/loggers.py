@@ -8,8 +8,9 @@ rollout video when ``--video`` rendered one.
 
 Tags are ``train/<metric>``, ``train/<metric>/seed_<s>``, ``eval/<metric>`` and
 ``video/rollout``; the step is the number of env steps per seed. TensorBoard needs
-``pip install 'swarm-bench[tensorboard]'`` (tensorboardX: no TensorFlow) and Weights &
-Biases ``pip install 'swarm-bench[wandb]'``; ``WANDB_MODE=offline`` logs without an account.
+the ``tensorboard`` extra (tensorboardX: no TensorFlow) and Weights & Biases the ``wandb``
+extra (from a clone: ``pip install '.[tensorboard,wandb]'``; the error names the packages);
+``WANDB_MODE=offline`` logs without an account.
 """
 
 from __future__ import annotations
@@ -24,6 +25,7 @@ from pathlib import Path
 from typing import Any, Protocol
 
 from swarm_bench.core.io import atomic_write_text
+from swarm_bench.extras import install_hint
 
 #: Logger names accepted by ``--logger``.
 LOGGERS = ("csv", "tensorboard", "wandb")
@@ -93,7 +95,7 @@ class TensorBoardLogger:
             from tensorboardX import SummaryWriter
         except ImportError as exc:
             raise ValueError("--logger tensorboard needs tensorboardX: "
-                             "pip install 'swarm-bench[tensorboard]'") from exc
+                             f"{install_hint('tensorboard')}") from exc
         # purge_step: on resume, TensorBoard hides what the interrupted run logged after it.
         self.writer = SummaryWriter(logdir=str(Path(run_dir) / "tensorboard"),
                                     purge_step=None if resume_step is None else resume_step + 1)
@@ -150,7 +152,7 @@ class WandbLogger:
         try:
             import wandb
         except ImportError as exc:
-            raise ValueError("--logger wandb needs wandb: pip install 'swarm-bench[wandb]'") from exc
+            raise ValueError(f"--logger wandb needs wandb: {install_hint('wandb')}") from exc
         self.wandb = wandb
         run_dir = Path(run_dir).resolve()
         run_id = hashlib.sha256(str(run_dir).encode()).hexdigest()[:16]

@@ -2,9 +2,10 @@
 """Upstream-drift check: does swarm-bench still work with the newest releases it allows?
 
 The README's commands and CI's tests install the exact lock (``requirements/*.lock``), so
-they never see a new upstream release. Users who ``pip install swarm-bench`` get the
-newest versions the ranges in ``pyproject.toml`` allow; a release of mujoco once broke
-every command that way. This script installs this checkout *without* the lock into a
+they never see a new upstream release. Users who install a clone without the lock
+(``pip install .``; swarm-bench is not on the package index) get the newest versions
+the ranges in ``pyproject.toml`` allow; a release of mujoco once broke every command
+that way. This script installs this checkout *without* the lock into a
 scratch virtualenv (pip picks the newest allowed versions), compares what it got with
 the lock, and runs a smoke outside the checkout:
 
@@ -98,9 +99,9 @@ def main(argv: list[str] | None = None) -> int:
     t0 = time.time()
     try:
         subprocess.run([sys.executable, "-m", "venv", str(venv)], check=True)
-        # No lock, no cache: exactly what a new user's `pip install swarm-bench` resolves today.
+        # No lock, no cache: exactly what a new user's `pip install '.[render]'` resolves today.
         inst = sh([str(bin_ / "python"), "-m", "pip", "install", "-q", "--no-cache-dir",
-                   "--disable-pip-version-check", str(ROOT)], outside, env)
+                   "--disable-pip-version-check", f"{ROOT}[render]"], outside, env)
         if inst.returncode != 0:
             print(inst.stdout[-4000:] + inst.stderr[-4000:], file=sys.stderr)
             return report(["pip install of the newest allowed versions failed (see above)"], {}, {})

@@ -1,7 +1,8 @@
 #!/usr/bin/env bash
 # Regenerates the exact, hashed locks in requirements/ from pyproject.toml's ranges.
 #   requirements/dev.lock: the package, its dev and render extras (scripts/test.sh, CI)
-#   requirements/run.lock: the package alone, constrained to dev.lock's versions (Quickstart)
+#   requirements/run.lock: the package and its render extra (the video/picture writers the
+#     docs show: imageio, imageio-ffmpeg, Pillow), constrained to dev.lock's versions (Quickstart)
 #   requirements/nodeps.lock: test-only packages installed with --no-deps (nodeps.in says why)
 # One universal resolution for every Python >= 3.11 and platform; where versions differ by
 # Python (jax 0.10.x needs 3.11, 0.11.x is the newest on 3.12+), the lock carries markers.
@@ -17,7 +18,7 @@ python3 -m venv "$tmp/uv" && "$tmp/uv/bin/pip" install -q "uv==$UV_VERSION"
 uv=("$tmp/uv/bin/uv" pip compile pyproject.toml --universal --python-version 3.11 --generate-hashes
     --no-header --quiet)
 "${uv[@]}" --extra dev --extra render -o requirements/dev.lock
-"${uv[@]}" -c requirements/dev.lock -o requirements/run.lock
+"${uv[@]}" --extra render -c requirements/dev.lock -o requirements/run.lock
 # Test-only packages installed without their dependencies (see requirements/nodeps.in).
 "$tmp/uv/bin/uv" pip compile requirements/nodeps.in --no-deps --universal --python-version 3.11 \
     --generate-hashes --no-header --quiet -o requirements/nodeps.lock

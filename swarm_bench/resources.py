@@ -20,7 +20,7 @@ def data_dir(name: str) -> Path:
             return candidate
     raise FileNotFoundError(
         f"swarm-bench data folder {name!r} not found next to {_PKG}; the installation is "
-        "incomplete. Reinstall with `pip install --force-reinstall swarm-bench`."
+        "incomplete. Reinstall it from your clone: `pip install --force-reinstall --no-deps .`."
     )
 
 

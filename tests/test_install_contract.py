@@ -82,6 +82,8 @@ def test_readme_library_snippet_runs_verbatim():
 def test_lock_pins_every_dependency_within_the_pyproject_ranges_with_hashes(lock):
     pins = _lock(lock)
     reqs = [Requirement(r) for r in PYPROJECT["project"]["dependencies"]]
+    # Both locks carry the render extra: the Quickstart writes the .mp4/.gif/.png the docs show.
+    reqs += [Requirement(r) for r in PYPROJECT["project"]["optional-dependencies"]["render"]]
     if lock == "dev.lock":
         reqs += [Requirement(r) for r in PYPROJECT["project"]["optional-dependencies"]["dev"]
                  if not r.startswith("swarm-bench")]
@@ -100,6 +102,40 @@ def test_run_lock_agrees_with_dev_lock_and_with_this_environment():
     # environment drifted from the lock and our numbers are not the ones we measured.
     for name in ("jax", "jaxlib", "mujoco", "mujoco-mjx", "flax", "optax", "numpy"):
         assert md.version(name) == dev[name][0], f"{name} {md.version(name)} installed, {dev[name][0]} locked"
+
+
+#: A line may name the index install only to say that it fails.
+_SAYS_NOT_THERE = re.compile(r"not on the package index|finds nothing|find nothing|cannot be the")
+
+
+def test_no_file_tells_a_user_to_install_swarm_bench_from_the_package_index():
+    # swarm-bench is not on PyPI: `pip install swarm-bench` or `swarm-bench[render]` fails.
+    from_index = re.compile(r"pip install (?:-{1,2}[\w-]+ )*['\"]?swarm[-_]bench\b")
+    files = [ROOT / "README.md", *sorted((ROOT / "docs").rglob("*.md")),
+             *sorted((ROOT / "swarm_bench").rglob("*.py")), *sorted((ROOT / "baselines").rglob("*.py")),
+             *sorted((ROOT / "scripts").glob("*"))]
+    bad = [f"{p.relative_to(ROOT)}:{n}" for p in files if p.is_file()
+           for n, line in enumerate(p.read_text(encoding="utf-8", errors="replace").splitlines(), 1)
+           if (from_index.search(line) or "'swarm-bench[" in line) and not _SAYS_NOT_THERE.search(line)]
+    assert bad == [], f"install from the index named at {bad}: say how it installs from a clone instead"
+    assert from_index.search("pip install 'swarm-bench[render]'")  # the pattern catches the old hint
+
+
+def test_the_google_cloud_chain_documented_as_unused_is_never_imported():
+    # docs/install.md: orbax-checkpoint, gcsfs, google-cloud-storage, grpcio and aiohttp come
+    # with flax but are never imported. Import what train, eval and render use, and look.
+    code = ("import sys, swarm_bench, swarm_bench.gymnasium, swarm_bench.pettingzoo\n"
+            "import swarm_bench.rendering.episodes, swarm_bench.baselines.train\n"
+            "import swarm_bench.baselines.checkpoint, swarm_bench.leaderboard.validate\n"
+            "print(sorted({m.split('.')[0] for m in sys.modules}))")
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120)
+    assert out.returncode == 0, out.stderr
+    loaded = set(json.loads(out.stdout.strip().splitlines()[-1].replace("'", '"')))
+    assert "jax" in loaded and "flax" in loaded
+    assert not loaded & {"orbax", "gcsfs", "aiohttp", "grpc", "google"}, loaded & {"orbax", "gcsfs", "grpc"}
+    install = (ROOT / "docs" / "install.md").read_text(encoding="utf-8")
+    for heavy in ("gcsfs", "google-cloud-storage", "grpcio", "aiohttp", "orbax-checkpoint"):
+        assert heavy in install and heavy in {n for n in _lock("run.lock")}, heavy
 
 
 def test_mujoco_and_mjx_can_only_be_a_matching_pair():

@@ -78,6 +78,49 @@ def test_render_command_writes_a_gif_of_a_scripted_policy(tmp_path, capsys):
     assert ".mp4, .gif, .png" in capsys.readouterr().err
 
 
+def _without(monkeypatch, missing: str) -> None:
+    """Make ``import missing`` (and its submodules) fail inside the render extra's lazy imports."""
+    import importlib
+
+    from swarm_bench.rendering import deps
+
+    real = importlib.import_module
+
+    def fake(name, *a, **k):
+        if name == missing or name.startswith(missing + "."):
+            raise ImportError(f"No module named {missing!r}")
+        return real(name, *a, **k)
+
+    monkeypatch.setattr(deps.importlib, "import_module", fake)
+
+
+@pytest.mark.parametrize("argv", [["render", "catmouse-grid", "--out", "OUT/x.mp4"],
+                                  ["train", "catmouse-grid", "--video", "--out", "OUT/run", *TINY]])
+def test_a_missing_mp4_writer_fails_before_any_rollout_naming_the_pip_command(tmp_path, capsys, monkeypatch,
+                                                                             argv):
+    from swarm_bench.rendering import episodes
+
+    _without(monkeypatch, "imageio_ffmpeg")
+    # Nothing may be rolled out or trained before the check: both would raise here.
+    monkeypatch.setattr(episodes, "render_episodes", lambda *a, **k: pytest.fail("rendered before the check"))
+    monkeypatch.setattr("swarm_bench.baselines.driver.start_run",
+                        lambda *a, **k: pytest.fail("trained before the check"))
+    argv = [a.replace("OUT", str(tmp_path)) for a in argv]
+    assert cli.main(argv) == 2
+    err = capsys.readouterr().err
+    assert "'imageio_ffmpeg', which is not installed" in err
+    assert "pip install 'imageio<2.39,>=2.31' 'imageio-ffmpeg<0.9,>=0.5'" in err  # pyproject's render extra
+    assert "swarm-bench[" not in err and not any(tmp_path.iterdir())
+
+
+def test_stills_refuse_a_belief_panel_they_cannot_draw(tmp_path, capsys):
+    out = tmp_path / "b.png"
+    assert cli.main(["render", "catmouse-grid", "--belief", "--out", str(out)]) == 2
+    assert "stills (.png, .svg, .pdf) do not have" in capsys.readouterr().err and not out.exists()
+    assert cli.main(["render", "catmouse-grid", "--belief", "--agent", "1", "--out", str(out)]) == 2
+    assert "do not have; write" in capsys.readouterr().err and not out.exists()
+
+
 @pytest.fixture(scope="module")
 def trained(tmp_path_factory):
     """A tiny ippo run on catmouse-grid trained with --video."""

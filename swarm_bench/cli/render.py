@@ -1,4 +1,4 @@
-"""``swarm-bench render``: a video, GIF or PNG strip of a trained or scripted policy.
+"""``swarm-bench render``: a video (MP4, GIF) or a still (PNG, SVG, PDF) of a trained or scripted policy.
 
 ::
 
@@ -8,8 +8,9 @@
 
 A run directory defaults to its trained policy (``--run-seed`` picks the training seed);
 a task id defaults to the greedy chase. ``--agent I`` draws agent I's belief beside the
-truth (belief runs, or a task with ``--belief``). The format follows ``--out``'s
-extension (see :mod:`swarm_bench.rendering.video`). The work is
+truth (belief runs, or a task with ``--belief``; videos only). The format follows ``--out``'s
+extension (see :mod:`swarm_bench.rendering.video` and :mod:`swarm_bench.rendering.still`);
+the packages it needs are checked before the rollout starts. The work is
 :func:`swarm_bench.rendering.episodes.render_episodes`.
 """
 
@@ -26,7 +27,10 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("target", metavar="RUN_DIR|TASK",
                    help="a run directory of 'swarm-bench train' or a task id")
     p.add_argument("overrides", nargs="*", metavar="key=value", help="task overrides (TASK only)")
-    p.add_argument("--out", required=True, help="output file: .mp4, .gif or .png (a strip of frames)")
+    p.add_argument("--out", required=True,
+                   help="output file: .mp4 or .gif (a video of every frame, with the belief panel for "
+                        "beliefs), or .png, .svg or .pdf (a still: 6 evenly spaced states in a 3 x 2 "
+                        "grid with one legend; no belief panel)")
     p.add_argument("--policy", default=None, choices=_POLICIES,
                    help="trained (default for RUN_DIR), greedy (default for TASK) or random")
     p.add_argument("--episodes", type=int, default=1, help="episodes, one after another (default 1)")
@@ -68,8 +72,18 @@ def _policy_for(args: argparse.Namespace):
 
 def run(args: argparse.Namespace) -> int:
     """Write the requested video and print what was written."""
-    from swarm_bench.rendering.deps import MissingRenderDependency
+    from swarm_bench.rendering.deps import MissingRenderDependency, check_output
     from swarm_bench.rendering.gl import NoGLBackend
+    from swarm_bench.rendering.still import STILL_FORMATS
+
+    try:  # the format and its writer packages first: a missing one costs a second, not the rollout
+        ext = check_output(args.out)
+    except MissingRenderDependency as exc:
+        raise ValueError(str(exc)) from None
+    if ext in STILL_FORMATS and args.belief:
+        stem = os.path.splitext(args.out)[0]
+        raise ValueError(f"--belief draws a belief panel beside the truth, which stills "
+                         f"({', '.join(STILL_FORMATS)}) do not have; write {stem}.gif or .mp4 for beliefs")
 
     for flag, value, low in (("--episodes", args.episodes, 1), ("--size", args.size, 32),
                              ("--max-steps", args.max_steps, 1)):

@@ -51,7 +51,8 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
                         "(<run>/tensorboard) or Weights & Biases; repeat or comma-separate for several")
     p.add_argument("--video", action="store_true",
                    help="after training, write one episode of the final policy to RUN_DIR/rollout.mp4 "
-                        "(needs pip install 'swarm-bench[render]')")
+                        "(needs the render extra: imageio and imageio-ffmpeg, in requirements/run.lock; "
+                        "checked before training starts)")
     g = p.add_argument_group("devices and hosts (data parallel; see docs/usage.md)")
     g.add_argument("--devices", type=int, default=None,
                    help="spread the run over the first N devices (default: all devices of all hosts)")
@@ -96,6 +97,13 @@ def _placement(args: argparse.Namespace, num_envs: int | None, num_seeds: int | 
 def run(args: argparse.Namespace) -> int:
     """Train (or resume) and print where the run directory is."""
     _check_args(args)
+    if args.video:  # the MP4 writer before training, not after it
+        from swarm_bench.rendering.deps import MissingRenderDependency, check_output
+
+        try:
+            check_output("rollout.mp4", "--video")
+        except MissingRenderDependency as exc:
+            raise ValueError(str(exc)) from None
     from swarm_bench.baselines.parallel import initialize_distributed
 
     # Before anything touches a device: a multi-host run must see every host's devices.

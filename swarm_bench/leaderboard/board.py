@@ -169,8 +169,8 @@ def boards_dir() -> Path:
     shipped = Path(__file__).resolve().parents[1] / "boards"
     if shipped.is_dir():
         return shipped
-    raise ValueError("this swarm-bench installation ships no leaderboard boards: reinstall it "
-                     "(pip install --force-reinstall swarm-bench), or give the path of a board .toml file")
+    raise ValueError("this swarm-bench installation ships no leaderboard boards: reinstall it from your "
+                     "clone (pip install --force-reinstall --no-deps .), or give the path of a board .toml file")
 
 
 def submissions_dir() -> Path:

@@ -12,8 +12,9 @@
 - :func:`rollout` (:mod:`.rollout`): play episodes of a policy and keep every state.
 - :func:`write_video` / :func:`read_video` (:mod:`.video`).
 
-Pillow, imageio and imageio-ffmpeg come with ``pip install 'swarm-bench[render]'``; they
-are imported on first use. See docs/rendering.md.
+Pillow, imageio and imageio-ffmpeg are the ``render`` extra (in requirements/run.lock, or
+``pip install '.[render]'`` from a clone); they are imported on first use, and
+:func:`.deps.check_output` checks them before any work. See docs/rendering.md.
 """
 
 from __future__ import annotations

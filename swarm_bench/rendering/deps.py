@@ -5,10 +5,21 @@ from __future__ import annotations
 
 import contextlib
 import importlib
+import os
 import warnings
 from types import ModuleType
 
-_INSTALL = "pip install 'swarm-bench[render]'"
+from swarm_bench.extras import install_hint
+
+#: The Python modules each output format needs (stills in .svg/.pdf need only matplotlib,
+#: a base dependency). :func:`check_output` imports them before any work starts.
+FORMAT_MODULES: dict[str, tuple[str, ...]] = {
+    ".mp4": ("imageio.v2", "imageio_ffmpeg", "PIL.Image"),
+    ".gif": ("PIL.Image",),
+    ".png": ("PIL.Image",),
+    ".svg": (),
+    ".pdf": (),
+}
 
 
 class MissingRenderDependency(ImportError):
@@ -22,7 +33,21 @@ def need(module: str, what: str) -> ModuleType:
     except ImportError:
         raise MissingRenderDependency(
             f"{what} needs the Python package {module.split('.')[0]!r}, which is not installed; "
-            f"run: {_INSTALL}") from None
+            f"install the render extra: {install_hint('render')}") from None
+
+
+def check_output(path: str | os.PathLike, what: str = "render") -> str:
+    """Fail fast: the lower-case extension of ``path`` once every package that writing it
+    needs imports; ``ValueError`` for an unknown extension, :class:`MissingRenderDependency`
+    (naming the pip command) for a missing package. Called before the rollout, so a
+    missing writer costs a second, not the whole rollout and drawing."""
+    ext = os.path.splitext(os.fspath(path))[1].lower()
+    if ext not in FORMAT_MODULES:
+        raise ValueError(f"cannot write {os.fspath(path)!r}: the output must end in .mp4, .gif, .png, "
+                         ".svg or .pdf (.mp4, .gif: a video of every frame; .png, .svg, .pdf: a still)")
+    for module in FORMAT_MODULES[ext]:
+        need(module, f"{what} to {ext}")
+    return ext
 
 
 @contextlib.contextmanager

@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import os
 import time
 from typing import Any
 
@@ -16,7 +15,8 @@ def render_episodes(env, act_fn, params, out: str, episodes: int = 1, seed: int 
     agent's belief beside the truth, ``size`` is the board side in pixels and the format
     follows ``out``'s extension (:func:`~swarm_bench.rendering.video.write_video`).
     ``.png``, ``.svg`` and ``.pdf`` are stills in the paper style
-    (:func:`~swarm_bench.rendering.still.write_still`: evenly spaced states, one legend);
+    (:func:`~swarm_bench.rendering.still.write_still`: evenly spaced states, one legend;
+    the truth only: ``agent`` with a still is a ``ValueError``);
     ``.mp4`` and ``.gif`` are videos of every frame.
     Shared by ``swarm-bench render`` and ``swarm-bench train --video``. The dict holds
     ``frames``, ``rollout_s``, ``render_s`` and ``write_s`` (wall-clock seconds) and the
@@ -25,16 +25,15 @@ def render_episodes(env, act_fn, params, out: str, episodes: int = 1, seed: int 
     import jax
 
     from swarm_bench.rendering import render, rollout, write_video
+    from swarm_bench.rendering.deps import check_output
     from swarm_bench.rendering.still import STILL_FORMATS, write_still
 
-    ext = os.path.splitext(os.fspath(out))[1].lower()
+    ext = check_output(out)  # the format and its writer packages, before minutes of work
     still = ext in STILL_FORMATS
-    if not still and ext not in (".mp4", ".gif"):  # before minutes of work
-        raise ValueError(f"cannot write {os.fspath(out)!r}: the output must end in .mp4, .gif, .png, .svg or "
-                         ".pdf (.mp4, .gif: a video of every frame; .png, .svg, .pdf: a still)")
-    elif agent is not None:
+    if still and agent is not None:
+        # A still draws the truth only; drawing it without the belief asked for would drop it silently.
         raise ValueError(f"--agent draws a belief panel, which stills ({', '.join(STILL_FORMATS)}) do not "
-                         "have; write a .mp4 or .gif for beliefs")
+                         "have; write a .mp4 or .gif to see the belief beside the truth")
     t0 = time.perf_counter()
     traj = rollout(env, act_fn, params, jax.random.key(seed), episodes=episodes, max_steps=max_steps)
     t1 = time.perf_counter()
