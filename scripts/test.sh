@@ -9,8 +9,9 @@
 #      in editable mode without dependencies (everything came from the lock).
 #      No bytecode is compiled at install (--no-compile): Python compiles the modules the
 #      tests import when they are first imported, instead of every file of every package.
-#   3. pytest over the whole suite, on 2 workers (pytest-xdist), printing its 25 slowest items
-#      (a slow new test is visible the day it lands).
+#   3. pytest over the whole suite, on 2 workers (pytest-xdist), printing its slowest items
+#      (--durations in pyproject.toml's addopts, the one place it is set: a slow new test is
+#      visible the day it lands) and rewriting tests/durations.json (the next run's file order).
 set -euo pipefail
 cd "$(dirname "$0")/.."
 
@@ -45,5 +46,6 @@ touch "$VENV/INSTALLED"
 # Two workers, one test file each at a time: most of the suite's time is single-threaded
 # JAX compilation, so the 2-core CI machine runs it in about half the wall time. Each file
 # stays on one worker (its module fixtures compile once); tests/conftest.py starts the
-# slowest files first and shares compiled programs between the workers (docs/testing.md).
-exec "$VENV/bin/python" -m pytest -q -n 2 --dist loadfile --durations=25 "$@"
+# slowest files of the last whole run first (tests/durations.json) and shares compiled
+# programs between the workers (docs/architecture.md).
+exec "$VENV/bin/python" -m pytest -q -n 2 --dist loadfile "$@"

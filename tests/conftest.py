@@ -1,7 +1,7 @@
 """Test-suite settings: CPU only, no GPU preallocation, deterministic matmuls, one JAX
-compilation cache per test run, and the slowest files scheduled first.
+compilation cache per test run, and the slowest files of the last whole run scheduled first.
 
-Sharing compiled programs (docs/testing.md): most of the suite's time is XLA compiling
+Sharing compiled programs (docs/architecture.md): most of the suite's time is XLA compiling
 programs on one core. Within one process, tests share them through session- or
 module-scoped fixtures and ``jax.jit`` caches; across processes (the two xdist workers and
 every subprocess a test starts, which inherit the environment) through JAX's persistent
@@ -14,6 +14,9 @@ is kept between runs, so every CI run still compiles from a clean clone.
 import os
 import shutil
 import tempfile
+from pathlib import Path
+
+import slow_first
 
 os.environ.setdefault("JAX_PLATFORMS", "cpu")
 os.environ.setdefault("XLA_PYTHON_CLIENT_PREALLOCATE", "false")
@@ -30,40 +33,56 @@ os.environ.setdefault("JAX_PERSISTENT_CACHE_MIN_COMPILE_TIME_SECS", "0.3")
 import jax  # noqa: E402
 
 import swarm_bench  # noqa: E402,F401  (applies the XLA CPU workaround before JAX starts a backend)
+from swarm_bench.core.io import atomic_write_text  # noqa: E402
 
 jax.config.update("jax_default_matmul_precision", "highest")
 
-# Longest-processing-time first: with --dist loadfile a file is one unit of work, and the
-# workers take files in collection order, so a slow file collected last keeps one worker
-# busy alone at the end. These files took the longest on the 2-core CI machine (the
-# baseline in docs/performance.md); they start first, every other file follows in the usual
-# order. A new slow file shows up in the --durations list of every CI run: add it here.
-SLOW_FIRST = (
-    "test_catmouse_continuous_v1.py",  # ~720 s of the 53-min loaded baseline
-    "test_gymnasium.py",               # ~490 s
-    "test_baselines.py",               # ~400 s
-    "test_experiments.py",             # ~250 s
-    "test_bench.py",                   # ~210 s
-    "test_render_video.py",            # ~200 s
-    "test_rollout_digests.py",         # ~190 s
-    "test_pettingzoo.py",              # ~250 s, after test_gymnasium.py: it loads the same v0/v1 programs
-    "test_train_cli.py",
-    "test_catmouse_continuous.py",
-    "test_run_integrity.py",
-    "test_leaderboard_verify.py",
-    "test_catmouse_continuous_v1_spawn.py",
-    "test_parallel.py",
-    "test_belief_wrapper.py",
-    "test_leaderboard_submit.py",
-    "test_compile_once.py",
-    "test_xla_workaround.py",
-)
+# Longest-processing-time first (tests/slow_first.py): with --dist loadfile a file is one unit
+# of work and the workers take files in collection order, so the files that took the longest in
+# the last whole run (tests/durations.json) start first; files not listed there follow in the
+# usual order. The hooks below rewrite tests/durations.json after every whole run.
+SLOW_FIRST = tuple(slow_first.order(slow_first.load()))
+
+_ran: dict[str, float] = {}        # seconds per test file in this run (the controller's view)
+_finished: set[str] = set()        # node ids whose teardown reported
 
 
 def pytest_collection_modifyitems(session, config, items):
     """Move the files of :data:`SLOW_FIRST` to the front (a stable sort keeps each file whole)."""
     rank = {name: i for i, name in enumerate(SLOW_FIRST)}
     items.sort(key=lambda item: rank.get(item.path.name, len(rank)))
+
+
+def pytest_runtest_logreport(report):
+    """Add each phase's wall time to its file (under xdist the controller sees every worker's)."""
+    name = report.nodeid.split("::")[0].rsplit("/", 1)[-1]
+    _ran[name] = _ran.get(name, 0.0) + report.duration
+    if report.when == "teardown":
+        _finished.add(report.nodeid)
+
+
+def pytest_sessionfinish(session, exitstatus):
+    """After a whole run (every test file collected, no -k/-m, every item torn down) write
+    this run's durations to tests/durations.json, which orders the next run's files."""
+    config = session.config
+    if hasattr(config, "workerinput") or config.option.collectonly:
+        return
+    tests_dir = Path(__file__).parent
+    present = {p.name for p in tests_dir.glob("test_*.py")}
+    args = {(config.invocation_params.dir / a.split("::")[0]).resolve() for a in config.args}
+    whole = (args == {tests_dir.resolve()} and not config.option.keyword and not config.option.markexpr
+             and session.testscollected > 0 and len(_finished) == session.testscollected
+             and int(exitstatus) in (0, 1) and present <= set(_ran) | _no_items(tests_dir, present))
+    if whole:
+        workers = getattr(config.option, "numprocesses", None) or 0
+        text = slow_first.dump(slow_first.updated(slow_first.load(), _ran, present), workers)
+        if not slow_first.PATH.exists() or slow_first.PATH.read_text() != text:
+            atomic_write_text(slow_first.PATH, text)
+
+
+def _no_items(tests_dir: Path, present: set[str]) -> set[str]:
+    """Test files without a single ``def test_`` (helpers named test_*: nothing to time)."""
+    return {f for f in present if "def test_" not in (tests_dir / f).read_text()}
 
 
 def pytest_unconfigure(config):
