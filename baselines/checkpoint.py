@@ -16,11 +16,16 @@ Restoring needs a template state with the same structure (e.g. ``jax.eval_shape`
 the initialiser); every leaf's shape and dtype is checked against it, so a checkpoint
 from a different config fails with a clear ``ValueError`` instead of silently loading.
 Nothing is pickled.
+
+Every checkpoint of a run records the run's identity (:func:`checkpoint_meta`: seeds,
+algorithm, algorithm-config digest, task config hash), and :func:`check_checkpoint`
+refuses one that does not match the run's ``config.json``.
 """
 
 from __future__ import annotations
 
 import hashlib
+import json
 import os
 import re
 import warnings
@@ -38,6 +43,31 @@ from swarm_bench.core.io import atomic_write_bytes
 FORMAT = "swarm-bench-checkpoint-v2"
 _NAME = re.compile(r"^ckpt_(\d{8})\.msgpack$")
 _CORRUPT_FIX = "delete it (training resumes from the newest intact checkpoint with --resume)"
+
+
+def config_digest(obj: Any) -> str:
+    """SHA-256 hex of a JSON object in canonical form (sorted keys): e.g. a run's ``algo_config``."""
+    return hashlib.sha256(json.dumps(obj, sort_keys=True, allow_nan=False).encode()).hexdigest()
+
+
+def checkpoint_meta(run_cfg: dict[str, Any], update: int) -> dict[str, Any]:
+    """Metadata stored in every checkpoint of a run: the update and the run's identity."""
+    return {"update": int(update), "task_config_hash": run_cfg["task_config_hash"], "algo": run_cfg["algo"],
+            "seeds": [int(s) for s in run_cfg["seeds"]],
+            "algo_config_sha256": config_digest(run_cfg["algo_config"])}
+
+
+def check_checkpoint(meta: dict[str, Any], run_cfg: dict[str, Any], path: os.PathLike | str) -> None:
+    """``ValueError`` naming ``path`` when a checkpoint belongs to another run than ``run_cfg``.
+
+    Compares seeds, algorithm, algorithm config (digest) and task config hash, so weights
+    of another run that ended up in this directory are never resumed or evaluated.
+    """
+    want = checkpoint_meta(run_cfg, 0)
+    for key in ("task_config_hash", "algo", "seeds", "algo_config_sha256"):
+        if meta.get(key) != want[key]:
+            raise ValueError(f"checkpoint {path} belongs to another run ({key} {meta.get(key)!r}, "
+                             f"config.json says {want[key]!r}); delete it, or evaluate the run it came from")
 
 
 def _is_key(x: Any) -> bool:

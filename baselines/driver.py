@@ -19,20 +19,18 @@ from typing import Any
 
 import numpy as np
 
-from swarm_bench.baselines.checkpoint import list_checkpoints, load_latest, save_checkpoint
+from swarm_bench.baselines.checkpoint import (
+    check_checkpoint,
+    checkpoint_meta,
+    list_checkpoints,
+    load_latest,
+    save_checkpoint,
+)
+from swarm_bench.baselines.loading import build_from_config, seed_slice, state_template
 from swarm_bench.baselines.loggers import Loggers, eval_scalars, train_scalars
 from swarm_bench.baselines.parallel import Placement, is_writer, place, state_shardings, to_host
-from swarm_bench.baselines.run import (
-    build_from_config,
-    check_checkpoint,
-    check_new_run_dir,
-    checkpoint_meta,
-    read_run_config,
-    run_evaluator,
-    run_lock,
-    seed_slice,
-    state_template,
-)
+from swarm_bench.baselines.run_dir import check_new_run_dir, read_run_config, run_lock
+from swarm_bench.baselines.run_eval import run_evaluator
 from swarm_bench.baselines.train import (
     Setup,
     seed_keys,
@@ -173,8 +171,8 @@ def start_run(run_dir: Path, run_cfg: dict[str, Any], env, setup: Setup, progres
     caller closes them.
 
     ``setup.placement`` (see :func:`.train.with_placement`) spreads the run over devices.
-    ``run_dir`` must be absent or empty (:func:`.run.check_new_run_dir`); the run holds
-    its lock (:func:`.run.run_lock`) until it returns.
+    ``run_dir`` must be absent or empty (:func:`.run_dir.check_new_run_dir`); the run holds
+    its lock (:func:`.run_dir.run_lock`) until it returns.
     """
     check_new_run_dir(run_dir)
     created = not run_dir.exists()
@@ -219,7 +217,7 @@ def resume_run(run_dir: Path, progress: bool = True, log=print, placement: Place
 
     ``placement`` may differ from the original run's: a checkpoint holds whole arrays.
     A corrupt newest checkpoint is skipped with a warning (the next older intact one is
-    used); one that belongs to another run (:func:`.run.check_checkpoint`) is an error.
+    used); one that belongs to another run (:func:`.checkpoint.check_checkpoint`) is an error.
     ``loggers(resume_step)`` makes the loggers once the resume step (env steps per seed)
     is known, so they can drop what the interrupted run logged after it.
     """

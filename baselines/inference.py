@@ -103,7 +103,7 @@ class Policy:
 def load_policy(run_dir: str | os.PathLike, seed: int | None = None) -> Policy:
     """The trained :class:`Policy` of ``run_dir`` (latest checkpoint), acting with ``seed``
     (default: the run's first seed). ``ValueError`` for a missing or broken run."""
-    from swarm_bench.baselines.run import load_run, make_act_fn
+    from swarm_bench.baselines.loading import load_run, make_act_fn
 
     env, setup, params, step = load_run(run_dir)
     return Policy(env, make_act_fn(setup), params, step, setup, seed)

@@ -21,7 +21,7 @@ def out_of_memory_line(run_dir: Any, run_cfg: dict[str, Any] | None = None) -> s
     """
     from pathlib import Path
 
-    from swarm_bench.baselines.run import read_run_config
+    from swarm_bench.baselines.run_dir import read_run_config
 
     if run_cfg is None:
         run_cfg = read_run_config(run_dir)
@@ -45,7 +45,7 @@ def largest_fitting_num_envs(run_cfg: dict[str, Any], max_tries: int = 20) -> in
     import jax
 
     from swarm_bench.baselines import train
-    from swarm_bench.baselines.run import build_from_config
+    from swarm_bench.baselines.loading import build_from_config
 
     env, setup = build_from_config(run_cfg)
     keys = train.seed_keys([int(s) for s in run_cfg["seeds"]])

@@ -40,6 +40,7 @@ from __future__ import annotations
 
 import dataclasses
 import inspect
+import json
 import os
 import platform
 from collections.abc import Callable
@@ -425,3 +426,90 @@ def _versions() -> dict[str, str]:
 
     return {"swarm_bench": swarm_bench.__version__, "jax": jax.__version__,
             "python": platform.python_version()}
+
+
+# --- Where an evaluation of a run directory goes, and what it may replace -------------------
+
+def other_eval_dir(episodes: int, eval_seed: int, gamma: float) -> str:
+    """Folder name (inside the run) of an evaluation made with other settings than the run's
+    ``eval.json``: ``eval_1000ep_key0`` (``_gamma0.9`` added for a gamma other than 0.99)."""
+    return f"eval_{episodes}ep_key{eval_seed}" + ("" if gamma == 0.99 else f"_gamma{gamma:g}")
+
+
+def transfer_dir_name(overrides: dict[str, Any], episodes: int, eval_seed: int, gamma: float) -> str:
+    """Folder name (inside the run) of an evaluation at other task settings, e.g.
+    ``transfer_n_cats256_n_mice128_100ep_key0`` (keys sorted; ``_gamma0.9`` for gamma != 0.99)."""
+    import re
+
+    parts = "_".join(f"{k}{v}" for k, v in sorted(overrides.items()))
+    parts = re.sub(r"[^A-Za-z0-9_.+-]", "-", parts)[:120]  # a safe, bounded file name
+    return f"transfer_{parts}_{other_eval_dir(episodes, eval_seed, gamma)[5:]}"
+
+
+def eval_settings(path: str) -> tuple[int, int, float] | None:
+    """``(episodes, eval_seed, gamma)`` an eval.json was made with; None when unreadable or absent."""
+    try:
+        with open(path) as fh:
+            meta = json.load(fh)["metadata"]
+        return (meta["episodes"], meta["eval_seed"], meta.get("gamma", 0.99))
+    except (OSError, ValueError, KeyError, TypeError):
+        return None
+
+
+def check_eval_target(run_dir: str, out: str, episodes: int, eval_seed: int, gamma: float) -> None:
+    """``ValueError`` when evaluating ``run_dir`` into ``out`` would replace a training run's ``eval.json``.
+
+    Another run directory as ``out`` is refused; so is the run's own ``eval.json`` when
+    it holds evaluations made another way (episodes, key set, gamma): those would be
+    dropped, not merged (:func:`earlier_steps`).
+    """
+    is_run = os.path.exists(os.path.join(out, "config.json"))
+    if is_run and os.path.realpath(out) != os.path.realpath(run_dir):
+        raise ValueError(f"--out {out} is another training run's directory; its eval.json belongs to that "
+                         "run: give another --out")
+    path = os.path.join(out, "eval.json")
+    made = eval_settings(path)
+    if made is None:
+        return  # nothing readable to lose
+    if is_run and made != (episodes, eval_seed, gamma):
+        raise ValueError(f"{path} holds the run's evaluations made with {made[0]} episodes, eval seed "
+                         f"{made[1]}, gamma {made[2]}; this evaluation differs and would replace them: write "
+                         "it elsewhere with --out DIR (or evaluate with the same settings to add to them)")
+
+
+def earlier_steps(path: str, task_id: str, algo: str, config_hash: str, episodes: int, eval_seed: int,
+                   gamma: float) -> dict[int, dict[int, dict[str, list[float]]]]:
+    """Evaluation steps already in ``path`` (written during training) to keep.
+
+    Only kept when they were made the same way (same task config hash, episodes,
+    evaluation key set and gamma); the step being re-evaluated is replaced. Returns
+    ``{seed: {step: metric lists}}``, empty when there is nothing compatible.
+    """
+    try:
+        with open(path) as fh:
+            old = json.load(fh)
+        meta = old["metadata"]
+        runs = old[ENV_NAME][task_id][algo]
+    except (OSError, ValueError, KeyError, TypeError):
+        return {}
+    same = (meta.get("config_hash") == config_hash and meta.get("episodes") == episodes
+            and meta.get("eval_seed") == eval_seed and meta.get("gamma", 0.99) == gamma)
+    if not same or not isinstance(runs, dict):
+        return {}
+    out: dict[int, dict[int, dict[str, list[float]]]] = {}
+    for run_name, run in runs.items():
+        if not (run_name.startswith("run_") and run_name[4:].isdigit()):
+            continue
+        for step_name, metrics in run.items():
+            if step_name.startswith("step_") and step_name[5:].isdigit() and isinstance(metrics, dict):
+                lists = {k: v for k, v in metrics.items() if k != "step_count"}
+                out.setdefault(int(run_name[4:]), {})[int(step_name[5:])] = lists
+    return out
+
+
+def algo_name(run_cfg: dict[str, Any], run_dir: str) -> str:
+    """Algorithm name from the run's config.json (``algo`` or ``algorithm``)."""
+    for key in ("algo", "algorithm"):
+        if isinstance(run_cfg.get(key), str) and run_cfg[key]:
+            return run_cfg[key]
+    return os.path.basename(os.path.normpath(run_dir))

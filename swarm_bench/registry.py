@@ -242,7 +242,12 @@ def make(task_id: str, belief: bool = False, **overrides: Any):
             raise ``ValueError`` naming the key and listing the valid keys/ranges.
     """
     spec = resolve(task_id)
-    cfg = resolved_config(spec, overrides)
+    return make_resolved(spec, resolved_config(spec, overrides), belief)
+
+
+def make_resolved(spec: TaskSpec, cfg: Any, belief: bool = False):
+    """:func:`make` for a task already resolved: ``spec`` from :func:`resolve` and ``cfg`` from
+    :func:`resolved_config` (so a caller that holds both does not resolve the id again)."""
     env = spec.env_class()(cfg)
     env.task_id = spec.task_id
     env.config_hash = config_hash(spec.task_id, cfg)

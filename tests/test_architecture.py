@@ -91,10 +91,16 @@ def test_benchmarks_live_in_one_place():
     assert strays == []
 
 
+#: The modules that know a run directory, one concept each (baselines/run.py re-exports them).
+RUN_MODULES = ("swarm_bench.baselines.run", "swarm_bench.baselines.run_dir", "swarm_bench.baselines.checkpoint",
+               "swarm_bench.baselines.create_run", "swarm_bench.baselines.loading",
+               "swarm_bench.baselines.transfer", "swarm_bench.baselines.run_eval", "swarm_bench.baselines.video")
+
+
 def test_run_directories_have_one_owner():
     # Create, lock, load and evaluate: train, eval, render, experiment and the leaderboard all
-    # reach run directories through swarm_bench.baselines.run (render via load_policy).
-    users = set(_importers("swarm_bench.baselines.run"))
+    # reach run directories through the run modules (render via load_policy).
+    users = {u for m in RUN_MODULES for u in _importers(m)}
     for user in ("swarm_bench.cli.train", "swarm_bench.cli.eval", "swarm_bench.baselines.driver",
                  "swarm_bench.baselines.inference", "swarm_bench.experiments.runner",
                  "swarm_bench.leaderboard.submit", "swarm_bench.leaderboard.verify"):

@@ -1,4 +1,4 @@
-"""Tests of ``swarm-bench eval`` (swarm_bench.cli.eval over swarm_bench.baselines.run.write_run_eval
+"""Tests of ``swarm-bench eval`` (swarm_bench.cli.eval over swarm_bench.baselines.run_eval.write_run_eval
 and swarm_bench.evaluation.evaluate_scripted).
 
 The run-directory form is tested with a fake ``swarm_bench.baselines.load_policy``
@@ -16,7 +16,7 @@ import swarm_bench
 import swarm_bench.baselines
 import swarm_bench.policies
 from swarm_bench import evaluation
-from swarm_bench.baselines import run as run_mod
+from swarm_bench.baselines.run_dir import RUN_FORMAT
 from swarm_bench.cli import eval as eval_cli
 
 
@@ -68,12 +68,20 @@ def _fake_load_policy(env):
     return load_policy
 
 
+def _fake_run_config(env):
+    """A config.json with every key a run's readers check (the policy itself is faked)."""
+    return {"format": RUN_FORMAT, "algo": "fake-algo", "task_id": "catmouse-grid-v0",
+            "task_config_hash": env.config_hash, "task_overrides": {"max_steps": 12}, "belief": False,
+            "algo_config": {}, "seeds": [0, 3], "total_steps": 1234, "num_updates": 1,
+            "steps_per_update": 1234, "eval_every": 1234, "eval_episodes": 6, "eval_seed": 0}
+
+
 def test_run_dir_eval(tmp_path, monkeypatch, capsys):
     env = swarm_bench.make("catmouse-grid-v0", max_steps=12)
     monkeypatch.setattr(swarm_bench.baselines, "load_policy", _fake_load_policy(env), raising=False)
     run_dir = tmp_path / "run"
     run_dir.mkdir()
-    (run_dir / "config.json").write_text(json.dumps({"algo": "fake-algo", "task_id": "catmouse-grid-v0"}))
+    (run_dir / "config.json").write_text(json.dumps(_fake_run_config(env)))
     # An eval.json as training writes it: step 500 is kept, the stale step 1234 replaced.
     fake = {"team_return": [1.0] * 6, "catch_rate": [0.5] * 6}
     evaluation.write_eval_json(str(run_dir / "eval.json"), "swarm-bench", "catmouse-grid-v0", "fake-algo",
@@ -98,11 +106,11 @@ def test_run_dir_eval(tmp_path, monkeypatch, capsys):
     # Earlier steps made differently (other episode count / key set) are dropped.
     path = str(run_dir / "eval.json")
     same = (6, 0, 0.99)  # episodes, eval seed, gamma
-    assert sorted(run_mod._earlier_steps(path, "catmouse-grid-v0", "fake-algo", env.config_hash, *same)[3]) \
+    assert sorted(evaluation.earlier_steps(path, "catmouse-grid-v0", "fake-algo", env.config_hash, *same)[3]) \
         == [500, 1234]
     for other in ((7, 0, 0.99), (6, 1, 0.99)):
-        assert run_mod._earlier_steps(path, "catmouse-grid-v0", "fake-algo", env.config_hash, *other) == {}
-    assert run_mod._earlier_steps(path, "catmouse-grid-v0", "fake-algo", "otherhash", *same) == {}
+        assert evaluation.earlier_steps(path, "catmouse-grid-v0", "fake-algo", env.config_hash, *other) == {}
+    assert evaluation.earlier_steps(path, "catmouse-grid-v0", "fake-algo", "otherhash", *same) == {}
 
 
 @pytest.mark.parametrize("argv, match", [

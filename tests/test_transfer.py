@@ -21,6 +21,7 @@ import swarm_bench.baselines
 from swarm_bench.baselines import run as run_mod
 from swarm_bench.baselines.checkpoint import save_checkpoint
 from swarm_bench.baselines.train import seed_keys, vmapped_init
+from swarm_bench.baselines.transfer import check_transfer
 from swarm_bench.cli import eval as eval_cli
 from swarm_bench.core.io import atomic_write_text
 
@@ -120,7 +121,7 @@ def test_override_eval_refuses_size_dependent_policies(tmp_path):
     with pytest.raises(ValueError, match=r"one-hot agent id of 4 entries .* train with agent_id=false"):
         eval_cli.run(_args(with_id, "--override", "n_cats=8", "n_mice=4"))
     # Settings that keep the sizes are fine for a dense run (only the size is refused).
-    run_mod._check_transfer("r", "catmouse-continuous-v0", *_envs(dense, {"max_steps": 7}))
+    check_transfer("r", "catmouse-continuous-v0", *_envs(dense, {"max_steps": 7}))
 
 
 def _envs(run_dir, overrides):

@@ -16,7 +16,7 @@ second evaluates a scripted policy on ``--seeds`` independent evaluation key set
 ``eval_seed, eval_seed + 1, ...`` (standing in for training seeds, so the statistics are
 computed the same way) and writes ``DIR/eval.json``. Task overrides (``key=value``)
 must follow TASK directly. The work is done by
-:func:`swarm_bench.baselines.run.write_run_eval` and
+:func:`swarm_bench.baselines.run_eval.write_run_eval` and
 :func:`swarm_bench.evaluation.evaluate_scripted`; see :mod:`swarm_bench.evaluation` for
 the metrics and the file layout, :mod:`swarm_bench.stats` for the intervals.
 """
@@ -76,7 +76,7 @@ def run(args: argparse.Namespace) -> int:
         obj, path = evaluate_scripted(args.target, args.policy, args.out, parse_cli_overrides(args.overrides),
                                       seeds=args.seeds, **settings)
     else:
-        from swarm_bench.baselines.run import write_run_eval
+        from swarm_bench.baselines.run_eval import write_run_eval
         from swarm_bench.core.config import parse_cli_overrides
 
         if args.overrides:

@@ -11,7 +11,7 @@
 (``lr=3e-4``); prefix ``task.`` or ``algo.`` to be explicit. ``--steps`` counts env
 steps per seed. Seeds ``--seed, --seed + 1, ...`` train in parallel (``vmap``). The run
 directory (default ``runs/<task>-<algo>-<timestamp>``) is described in
-:mod:`swarm_bench.baselines.run`.
+:mod:`swarm_bench.baselines.run_dir`.
 """
 
 from __future__ import annotations
@@ -136,7 +136,7 @@ def _train(args: argparse.Namespace, progress: bool, logger_names: list[str], op
                                f"'swarm-bench train --resume {run_dir}'")
         if not run_dir.is_dir():
             raise ValueError(f"--resume {run_dir}: no such run directory")
-        from swarm_bench.baselines.run import read_run_config
+        from swarm_bench.baselines.run_dir import read_run_config
 
         run_cfg = read_run_config(run_dir)
         seeds = len(run_cfg["seeds"])
@@ -144,7 +144,7 @@ def _train(args: argparse.Namespace, progress: bool, logger_names: list[str], op
                    placement=_placement(args, run_cfg["algo_config"].get("num_envs"), seeds),
                    loggers=(lambda step: loggers_for(run_dir, run_cfg, step)) if logger_names else None)
     else:
-        from swarm_bench.baselines.run import prepare_run
+        from swarm_bench.baselines.create_run import prepare_run
         from swarm_bench.core.config import parse_cli_overrides
 
         seeds = list(range(args.seed, args.seed + args.seeds))
@@ -165,7 +165,7 @@ def _train(args: argparse.Namespace, progress: bool, logger_names: list[str], op
                   loggers=(lambda step: loggers_for(run_dir, run_cfg, step)) if logger_names else None)
     print(f"done: {run_dir}")
     if args.video:
-        from swarm_bench.baselines.run import write_run_video
+        from swarm_bench.baselines.video import write_run_video
 
         video = write_run_video(run_dir)
         for lg in opened:
