@@ -26,7 +26,7 @@ from flax import struct
 from swarm_bench._mjx import WARP_IMPORT_MESSAGE, mjx
 from swarm_bench.core.config import param
 from swarm_bench.core.locality import pairwise_distance
-from swarm_bench.core.types import sanitize_continuous
+from swarm_bench.core.types import hold_after_end, sanitize_continuous, zero_after_end
 from swarm_bench.envs.catmouse_continuous import mice
 from swarm_bench.envs.catmouse_continuous.contact_scene import (
     ContactParams,
@@ -261,9 +261,11 @@ class CatMouseContact(CatMouseContinuous):
         caught = state.caught | jnp.any(close, axis=0)
         new = state.replace(key=key, t=state.t + 1, qpos=qpos, qvel=qvel, qacc_warmstart=warm,
                             heading=heading, caught=caught)
-        terminated = jnp.all(caught) | ~ok
-        return new, self._timestep(new, self._get_reward(new, close), terminated, n_invalid,
-                                   jnp.sum(~finite).astype(jnp.int32))
+        ended = self.episode_ended(state)  # v0's rule: a step from an ended episode holds it
+        new = hold_after_end(ended, state, new)
+        terminated = jnp.all(new.caught) | (~ok & ~ended)
+        return new, self._timestep(new, zero_after_end(ended, self._get_reward(new, close)), terminated,
+                                   n_invalid, jnp.sum(~finite).astype(jnp.int32))
 
     def global_state(self, state: CatMouseContactState) -> jax.Array:
         """v0's global state, then the obstacles (x / L, y / L, radius / L) ``[3K]``."""
@@ -408,6 +410,20 @@ def _spawn(key: jax.Array, clearance: jax.Array, bound: jax.Array, arena: float,
         accept = proposing & ~jnp.any(lower & proposing[None, :] & (dp2 < clear2[:, a:b]), axis=1)
         pos = pos.at[a:b].set(jnp.where(accept[:, None], prop, pos[a:b]))
         placed = placed.at[a:b].set(placed[a:b] | accept)
-    allc = jnp.moveaxis(cand, 0, 1).reshape(e, len(plan) * candidates, 2)
-    best = allc[idx, jnp.argmax(slack2(allc, pos, placed, relaxed2), axis=1)]
+    # Fallback: of all an entity's draws, the one with the largest slack (the first of equal
+    # ones, rounds in order). A scan over the rounds keeps one round's [E, C, E] distances
+    # live instead of all rounds' [E, P*C, E] at once: that array was 4.4 MB per world at
+    # 64 + 32 and 17 MB at 128 + 64, most of a batched reset's memory (the out-of-memory of
+    # issue 32). Strictly-greater updates keep the first maximum, so the pick is the
+    # argmax over all draws in round-major order, as before (same bits, tested).
+    def fallback(carry, c):
+        best_s, best_p = carry
+        s = slack2(c, pos, placed, relaxed2)                                             # [E, C]
+        j = jnp.argmax(s, axis=1)
+        s_j, p_j = s[idx, j], c[idx, j]
+        better = s_j > best_s
+        return (jnp.where(better, s_j, best_s), jnp.where(better[:, None], p_j, best_p)), None
+
+    init = (jnp.full((e,), -jnp.inf, cand.dtype), cand[0, :, 0])
+    (_, best), _ = jax.lax.scan(fallback, init, cand)
     return jnp.where(placed[:, None], pos, best), placed
