@@ -83,27 +83,48 @@ def state_to_bytes(state: Any, meta: dict[str, Any]) -> bytes:
                                             "body": body})
 
 
+class CorruptCheckpoint(ValueError):
+    """A checkpoint file that cannot be used; ``reason`` says why (without the fix, which
+    depends on whether an intact checkpoint is left)."""
+
+    def __init__(self, reason: str, fix: str = _CORRUPT_FIX):
+        super().__init__(f"{reason}; {fix}")
+        self.reason = reason
+
+
 def _payload(data: bytes, what: str) -> dict[str, Any]:
-    """The checked body ``{"meta", "leaves"}`` of checkpoint bytes; ``ValueError`` naming ``what``."""
+    """The checked body ``{"meta", "leaves"}`` of checkpoint bytes; :class:`CorruptCheckpoint`
+    (a ``ValueError``) naming ``what``."""
     try:
         outer = serialization.msgpack_restore(data)
     except Exception as exc:  # msgpack raises several types on garbage
-        raise ValueError(f"{what} is corrupt or not a swarm-bench checkpoint ({type(exc).__name__}: "
-                         f"{exc}); {_CORRUPT_FIX}") from None
+        raise CorruptCheckpoint(f"{what} is corrupt or not a swarm-bench checkpoint ({type(exc).__name__}: "
+                                f"{exc})") from None
     ok = isinstance(outer, dict) and outer.get("format") == FORMAT and isinstance(outer.get("body"), bytes)
     if not ok:
-        raise ValueError(f"{what} is not a {FORMAT} file (corrupt, written by something else or by a "
-                         f"swarm-bench without checkpoint digests); {_CORRUPT_FIX}")
+        raise CorruptCheckpoint(f"{what} is not a {FORMAT} file (corrupt, written by something else or by a "
+                                "swarm-bench without checkpoint digests)")
     if hashlib.sha256(outer["body"]).hexdigest() != outer.get("sha256"):
-        raise ValueError(f"{what} is corrupt: its contents do not match the sha256 digest stored in it; "
-                         f"{_CORRUPT_FIX}")
+        raise CorruptCheckpoint(f"{what} is corrupt: its contents do not match the sha256 digest stored in it")
     try:
         payload = serialization.msgpack_restore(outer["body"])
     except Exception as exc:
-        raise ValueError(f"{what} is corrupt ({type(exc).__name__}: {exc}); {_CORRUPT_FIX}") from None
+        raise CorruptCheckpoint(f"{what} is corrupt ({type(exc).__name__}: {exc})") from None
     if not isinstance(payload, dict) or "leaves" not in payload:
-        raise ValueError(f"{what} is corrupt (no arrays); {_CORRUPT_FIX}")
+        raise CorruptCheckpoint(f"{what} is corrupt (no arrays)")
     return payload
+
+
+def _check_name(path: Path, payload: dict[str, Any], what: str) -> None:
+    """:class:`CorruptCheckpoint` when the update stored inside the checkpoint (the truth) is not
+    the one its file name says: a renamed or copied file must not pass for another update."""
+    meta = payload.get("meta") if isinstance(payload.get("meta"), dict) else {}
+    stored = meta.get("update")
+    if isinstance(stored, bool) or not isinstance(stored, int) or stored != _update_of(path):
+        want = f"ckpt_{stored:08d}.msgpack" if isinstance(stored, int) and stored >= 0 else None
+        raise CorruptCheckpoint(
+            f"{what} holds update {stored!r} but its name says {_update_of(path)} (renamed or copied)",
+            f"rename it back to {want}, or delete it" if want else _CORRUPT_FIX)
 
 
 def state_from_bytes(template: Any, data: bytes, what: str = "checkpoint") -> tuple[Any, dict[str, Any]]:
@@ -185,7 +206,8 @@ def load_latest(ckpt_dir: str | os.PathLike, template: Any, fallback: bool = Fal
     """Restore the newest checkpoint in ``ckpt_dir``; returns ``(state, meta, path)``.
 
     Raises ``ValueError`` (one line, naming the file) when there is none or the newest is
-    corrupt. With ``fallback`` a corrupt checkpoint is skipped with a warning (``warn``,
+    corrupt, or when the update stored inside a checkpoint differs from its file name (the
+    stored update is the truth: a renamed file never passes for a later update). With ``fallback`` a corrupt checkpoint is skipped with a warning (``warn``,
     default :func:`warnings.warn`) and the next older one is tried; ``ValueError`` when
     none is intact. A checkpoint that does not fit ``template`` (another config) always
     raises: falling back past it would hide a mixed-up run directory.
@@ -197,12 +219,17 @@ def load_latest(ckpt_dir: str | os.PathLike, template: Any, fallback: bool = Fal
     for path in reversed(ckpts):
         try:
             data = path.read_bytes()
-            _payload(data, f"checkpoint {path}")
+            _check_name(path, _payload(data, f"checkpoint {path}"), f"checkpoint {path}")
         except (ValueError, OSError) as exc:
             if not fallback:
                 raise ValueError(str(exc)) from None
             if path == ckpts[0]:
-                raise ValueError(f"no intact checkpoint left in {ckpt_dir} (the oldest: {exc})") from None
+                # Nothing left to fall back to: "delete it, training resumes from the newest
+                # intact one" would be wrong advice here.
+                reason = getattr(exc, "reason", str(exc))
+                raise ValueError(f"no intact checkpoint left in {ckpt_dir} (the oldest: {reason}); the run "
+                                 "cannot continue: restore its checkpoints/ from a copy, or train again into "
+                                 "a new --out") from None
             warn(f"{exc}; falling back to the previous checkpoint")
             continue
         state, meta = state_from_bytes(template, data, what=f"checkpoint {path}")

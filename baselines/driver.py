@@ -93,15 +93,23 @@ def read_log(path: Path, key: str, chunk: int | None = None,
             raise ValueError(f"{path}: row {i + 1} has no integer {key!r} ({json.dumps(r)[:60]}); {fix}")
     if chunk is not None:
         got = [r[key] for r in rows]
-        schedule = [*range(chunk, total, chunk), total]
-        want = schedule[:len(got)] + [None] * (len(got) - len(schedule))
-        if got != want:
-            bad = next(k for k, (g, w) in enumerate(zip(got, want, strict=True)) if g != w)
+        bad = next((k for k, g in enumerate(got) if g != chunk_end(k, chunk, total)), None)
+        if bad is not None:
             shown = got if len(got) <= 12 else got[:6] + ["..."] + got[-3:]
             raise ValueError(f"{path}: {key}s {shown} are not the chunks {chunk}, {2 * chunk}, ... (row "
-                             f"{bad + 1} has {got[bad]}, expected {want[bad]}: rows are missing or "
-                             f"repeated); {fix}")
+                             f"{bad + 1} has {got[bad]}, expected {chunk_end(bad, chunk, total)}: rows are "
+                             f"missing or repeated); {fix}")
     return rows
+
+
+def chunk_end(k: int, chunk: int, total: int) -> int | None:
+    """The update count after the ``k``-th chunk (from 0) of a run of ``total`` updates in chunks of
+    ``chunk``: ``min((k + 1) * chunk, total)``; None past the last chunk. O(1): a resume of a run
+    of ``10**12`` steps never builds its schedule."""
+    last = -(-total // chunk) - 1  # index of the last (possibly shorter) chunk
+    if k < last:
+        return (k + 1) * chunk
+    return total if k == last else None
 
 
 def _clean(x: float) -> float | None:
@@ -225,9 +233,46 @@ def resume_run(run_dir: Path, progress: bool = True, log=print, placement: Place
         return _resume_run(run_dir, progress, log, placement, loggers)
 
 
+#: The run's JSON-lines logs, which a resume keeps (up to its checkpoint) and appends to.
+LOGS = ("metrics.jsonl", EPISODES_FILE, "eval_history.jsonl")
+
+
+def check_run_files(run_dir: Path, run_cfg: dict[str, Any]) -> None:
+    """``ValueError`` (one line, naming the file and the fix) before a resume touches anything,
+    when the run's files are not what training wrote: a log that is not a regular file, or
+    ``checkpoints/`` missing, not a folder or empty while the logs hold more than the first
+    chunk (starting from scratch would rewrite those logs: a resume never loses logged data
+    it cannot recompute from a checkpoint). A run killed before its first checkpoint logged
+    at most that first chunk, which the restart recomputes exactly."""
+    for name in LOGS:
+        path = run_dir / name
+        if path.is_symlink() or (path.exists() and not path.is_file()):
+            kind = "a directory" if path.is_dir() else "not a regular file"
+            raise ValueError(f"{path} is {kind}, not the run's log; move it away and restore the file "
+                             "from a copy, or start afresh into a new --out")
+    ckpts = run_dir / "checkpoints"
+    if ckpts.is_symlink() or (ckpts.exists() and not ckpts.is_dir()):
+        raise ValueError(f"{ckpts} is not the run's checkpoint folder (a file or a link); move it away and "
+                         "restore the folder from a copy, or start afresh into a new --out")
+    if list_checkpoints(ckpts):
+        return
+    first = chunk_end(0, int(run_cfg["algo_config"].get("chunk_updates") or 1), int(run_cfg["num_updates"]))
+    first_step = first * int(run_cfg["steps_per_update"])
+    past = [name for name, key, limit in (("metrics.jsonl", "update", first), (EPISODES_FILE, "update", first),
+                                          ("eval_history.jsonl", "step", first_step))
+            if any(not isinstance(r, dict) or not isinstance(r.get(key), int) or r[key] > limit
+                   for r in read_jsonl(run_dir / name, what="run log"))]
+    if past:
+        state = "holds no checkpoint" if ckpts.is_dir() else "is missing"
+        raise ValueError(f"{ckpts} {state} but {', '.join(past)} log(s) training past the first chunk; "
+                         "refusing to start over and lose them: restore checkpoints/ from a copy, or start "
+                         f"afresh into a new --out (or remove {run_dir} first)")
+
+
 def _resume_run(run_dir: Path, progress: bool, log, placement: Placement | None,
                 loggers: Callable[[int | None], Loggers] | None) -> Any:
     run_cfg = read_run_config(run_dir)
+    check_run_files(run_dir, run_cfg)  # before building anything: refusals cost nothing
     env, setup = build_from_config(run_cfg)
     setup = with_placement(setup, placement)
     seeds = run_cfg["seeds"]

@@ -84,7 +84,9 @@ def test_no_intact_checkpoint_left(run, tmp_path, capsys):
     for c in ckpt.list_checkpoints(bad / "checkpoints"):
         _flip_array_byte(c)
     assert cli.main(["train", "--resume", str(bad), "--no-progress"]) == 2
-    assert "no intact checkpoint left" in capsys.readouterr().err
+    err = _one_line_error(capsys)
+    assert "no intact checkpoint left" in err and "restore its checkpoints/ from a copy" in err
+    assert "training resumes from the newest intact" not in err  # none is left: that advice would be wrong
 
 
 def test_checkpoint_of_another_run_is_refused(run, tmp_path):
@@ -241,3 +243,105 @@ def test_resume_drops_a_last_line_cut_by_a_kill(run, tmp_path, capsys):
     assert cli.main(["train", "--resume", str(cut), "--no-progress"]) == 0
     assert [json.loads(x)["update"] for x in _metrics_lines(cut)] == list(range(1, UPDATES + 1))
     capsys.readouterr()
+
+
+# --- Run-directory faults (issue 33): a resume never loses logged data ------------------------
+
+LOGS = ("metrics.jsonl", "train_episodes.jsonl", "eval_history.jsonl")
+
+
+def _to_dir(path):
+    path.unlink()
+    path.mkdir()
+
+
+#: fault name -> (how to apply it to a copy of the run, what the refusal must say; None: resumable)
+FAULTS = {
+    "checkpoints removed": (lambda d: shutil.rmtree(d / "checkpoints"), "checkpoints is missing"),
+    "checkpoints a file": (lambda d: (shutil.rmtree(d / "checkpoints"), (d / "checkpoints").write_text("x")),
+                           "not the run's checkpoint folder"),
+    "checkpoints emptied": (lambda d: [c.unlink() for c in ckpt.list_checkpoints(d / "checkpoints")],
+                            "holds no checkpoint"),
+    "metrics.jsonl a folder": (lambda d: _to_dir(d / "metrics.jsonl"), "metrics.jsonl is a directory"),
+    "train_episodes.jsonl a folder": (lambda d: _to_dir(d / "train_episodes.jsonl"),
+                                      "train_episodes.jsonl is a directory"),
+    "every checkpoint corrupt": (lambda d: [_flip_array_byte(c) for c in ckpt.list_checkpoints(d / "checkpoints")],
+                                 "no intact checkpoint left"),
+    "newest checkpoint corrupt": (lambda d: [_flip_array_byte(c) for c in _ckpts(d)[-1:]], None),
+    "oldest checkpoint renamed newest": (
+        lambda d: [c.rename(d / "checkpoints" / "ckpt_00000009.msgpack") for c in _ckpts(d)[:1]], None),
+}
+
+
+def _ckpts(d):
+    """The checkpoints left in a copy of the run (none once another fault removed them)."""
+    return ckpt.list_checkpoints(d / "checkpoints")
+
+
+def _fault_cases():
+    """Every fault alone, then seeded random pairs of them."""
+    import random
+
+    rng = random.Random(33)
+    names = sorted(FAULTS)
+    pairs: list[tuple[str, ...]] = []
+    while len(pairs) < 4:
+        pair = tuple(sorted(rng.sample(names, 2)))
+        pairs += [pair] if pair not in pairs else []
+    return [(n,) for n in names] + pairs
+
+
+@pytest.mark.parametrize("faults", _fault_cases(), ids=" + ".join)
+def test_run_directory_faults_never_lose_logged_data(run, tmp_path, capsys, faults):
+    """Whatever is broken, ``train --resume`` either refuses in one line naming the fix and leaves
+    every log byte-identical, or completes the run with every chunk logged once; the checkpoint it
+    resumes from is named for the update stored in it."""
+    d = _copy(run, tmp_path / "faulty")
+    for name in faults:
+        FAULTS[name][0](d)
+    before = {n: (d / n).read_bytes() for n in LOGS if (d / n).is_file()}
+    rc = cli.main(["train", "--resume", str(d), "--no-progress"])
+    out, err = capsys.readouterr()
+    refusals = [FAULTS[n][1] for n in faults if FAULTS[n][1]]
+    if refusals:
+        assert rc == 2, (faults, out, err)
+        assert err.count("\n") == 1 and "Traceback" not in err, err
+        assert any(word in err for word in refusals), (faults, err)
+        assert "restore" in err or "--out" in err or "rename" in err, err  # it names the fix
+        assert "training resumes from the newest intact" not in err, err  # no such checkpoint is left
+        assert ".tmp" not in err, err  # the real file is named, not a temporary one
+        assert {n: (d / n).read_bytes() for n in LOGS if (d / n).is_file()} == before  # nothing lost
+    else:
+        assert rc == 0, (faults, err)
+        for name in ("metrics.jsonl", "train_episodes.jsonl"):
+            rows = [json.loads(x) for x in (d / name).read_text().splitlines()]
+            assert [r["update"] for r in rows] == list(range(1, UPDATES + 1)), name
+        resumed = [ln for ln in out.splitlines() if ln.startswith("resuming")]
+        assert len(resumed) == 1, out
+        name_update = int(resumed[0].split("ckpt_")[1][:8])
+        assert f"(update {name_update}/{UPDATES})" in resumed[0], resumed  # the stored update is the name's
+
+
+def test_a_renamed_checkpoint_is_refused_by_its_stored_update(run, tmp_path):
+    d = _copy(run, tmp_path / "renamed")
+    ckpts = ckpt.list_checkpoints(d / "checkpoints")
+    ckpts[-1].unlink()
+    moved = ckpts[0].rename(d / "checkpoints" / f"ckpt_{UPDATES + 5:08d}.msgpack")
+    with pytest.raises(ValueError, match=rf"holds update {UPDATES - 2} but its name says {UPDATES + 5}") as err:
+        load_policy(d)
+    assert f"rename it back to ckpt_{UPDATES - 2:08d}.msgpack" in str(err.value) and str(moved) in str(err.value)
+
+
+def test_the_resume_schedule_check_is_constant_memory(tmp_path):
+    """A run of 10**18 updates: the chunk schedule is arithmetic, never a list (a list of it
+    cannot be allocated; 10**12 steps used to take 10 GB)."""
+    from swarm_bench.baselines.driver import chunk_end, read_log
+
+    path = tmp_path / "metrics.jsonl"
+    path.write_text("".join(json.dumps({"update": u}) + "\n" for u in (3, 6, 9)))
+    assert len(read_log(path, "update", 3, 10**18)) == 3
+    assert [chunk_end(k, 3, 10) for k in range(5)] == [3, 6, 9, 10, None]
+    assert chunk_end(10**17, 4, 10**18) == 4 * (10**17 + 1) and chunk_end(0, 5, 5) == 5
+    with pytest.raises(ValueError, match="row 2 has 7, expected 6"):
+        path.write_text("".join(json.dumps({"update": u}) + "\n" for u in (3, 7)))
+        read_log(path, "update", 3, 10**18)
