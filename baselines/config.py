@@ -83,7 +83,9 @@ class AlgoConfig:
     activation: str = param("tanh", choices=("tanh", "relu"), doc="hidden activation")
     init_log_std: float = param(0.0, lo=-10.0, hi=5.0, doc="initial Gaussian log-std (continuous)")
     shared_params: bool = param(True, doc="decentralised actors (and IPPO critics) share parameters")
-    agent_id: bool = param(True, doc="append a one-hot agent id to local inputs when sharing parameters")
+    agent_id: bool = param(True, doc="append a one-hot agent id to local inputs when sharing parameters "
+                                     "(default false on tasks whose observation is size-invariant, e.g. "
+                                     "catmouse-swarm: an id would tie the policy to one swarm size)")
     chunk_updates: int = param(10, lo=1, hi=1_000_000,
                                doc="updates per jitted train_chunk call (progress/checkpoint granularity)")
 
@@ -129,6 +131,18 @@ def algo_config(algo: str, overrides: dict[str, Any] | None = None) -> AlgoConfi
     if cfg.num_envs == 0:
         cfg = apply_overrides(cfg, {"num_envs": auto_num_envs()}, owner=algo)
     return cfg
+
+
+def task_defaults(env: Any) -> dict[str, Any]:
+    """Algorithm defaults that follow from the task ``env`` (below the user's overrides).
+
+    A task whose observation means the same at every swarm size (``env.obs_size_invariant``:
+    catmouse-swarm, catmouse-continuous with ``obs=local``) trains without a one-hot agent id
+    (``agent_id=false``): the id's length is the number of agents, so with it the policy could
+    never be evaluated at another size (``swarm-bench eval RUN --override n_cats=...``), the
+    transfer these tasks exist for. ``agent_id=true`` given explicitly still wins.
+    """
+    return {"agent_id": False} if getattr(env, "obs_size_invariant", False) else {}
 
 
 def auto_num_envs() -> int:

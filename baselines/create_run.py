@@ -110,7 +110,7 @@ def new_run(task: str | ResolvedTask, task_overrides: dict[str, Any] | None, alg
     steps per seed, optionally spread over ``placement`` (:func:`.train.with_placement`);
     ``eval_every`` defaults to about 10 evaluations.
     """
-    from swarm_bench.baselines.config import ALGORITHMS, algo_config
+    from swarm_bench.baselines.config import ALGORITHMS, algo_config, task_defaults
     from swarm_bench.baselines.driver import default_eval_every
     from swarm_bench.baselines.train import with_placement
 
@@ -119,9 +119,9 @@ def new_run(task: str | ResolvedTask, task_overrides: dict[str, Any] | None, alg
         task = resolve_task(task, task_overrides)
     elif task_overrides:
         raise ValueError("new_run: a ResolvedTask holds its overrides; pass task_overrides=None")
-    cfg = algo_config(algo, algo_overrides)
     belief = ALGORITHMS[algo][2]
     env = task.make(belief)
+    cfg = algo_config(algo, {**task_defaults(env), **algo_overrides})  # e.g. no agent id on swarms
     setup = make_setup(env, algo, cfg, total_steps)
     if placement is not None:
         setup = with_placement(setup, placement)

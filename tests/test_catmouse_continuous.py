@@ -254,6 +254,27 @@ def test_terminated_vs_truncated(rules):
     assert bool(ts.terminated) and not bool(ts.truncated)       # all caught on the last step
 
 
+def test_a_step_after_the_end_holds_the_episode_and_pays_nothing(rules):
+    # The bare env does not reset: stepping an ended episode is a no-op with zero reward and
+    # the end flags kept (core/types.hold_after_end), after truncation and after termination.
+    env, step = rules
+    push = jnp.ones((3, 2), jnp.float32)
+    truncated = hand_state(env, [[1.0, 1.0], [2.0, 2.0], [3.0, 3.0]], [[0.5, 3.5], [3.5, 0.5]], t=3)
+    caught = hand_state(env, [[1.0, 1.0], [2.0, 2.0], [3.0, 3.0]], [[0.5, 3.5], [3.5, 0.5]], t=1,
+                        caught=[True, True])
+    for s, flags in ((truncated, (False, True)), (caught, (True, False))):
+        s2, ts = step(s, push)
+        assert (bool(ts.terminated), bool(ts.truncated)) == flags
+        assert float(jnp.max(jnp.abs(ts.reward))) == 0.0 and int(s2.t) == int(s.t)
+        assert all(float(jnp.max(jnp.abs(v))) == 0.0 for k, v in ts.info.items() if k.startswith("reward/"))
+        np.testing.assert_array_equal(s2.qpos, s.qpos)
+        np.testing.assert_array_equal(s2.qvel, s.qvel)
+    # One step before the end is an ordinary step: the cats move and the step cost is paid.
+    s2, ts = step(truncated.replace(t=jnp.int32(2)), push)
+    assert bool(ts.truncated) and float(jnp.min(ts.reward)) < 0
+    assert not np.array_equal(s2.qpos, truncated.qpos)
+
+
 def test_nonfinite_physics_terminates_without_propagating(rules):
     env, step = rules
     s = hand_state(env, [[1.0, 1.0], [2.0, 2.0], [3.0, 3.0]], [[0.5, 3.5], [3.5, 0.5]])

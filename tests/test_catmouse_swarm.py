@@ -130,6 +130,17 @@ def swarm_rollout():
     return out
 
 
+def test_swarm_steps_past_the_time_limit_hold_the_episode_and_pay_nothing(swarm_rollout):
+    # The fixture's 8 steps run past max_steps=5: steps 6..8 start from the ended state.
+    env, (_, states, tss) = swarm_rollout["grid"]
+    reward, trunc = np.asarray(tss.reward), np.asarray(tss.truncated)
+    assert trunc[4] and np.all(reward[:5] != 0)             # the step cost is paid up to the end
+    assert np.all(trunc[5:]) and not np.any(np.asarray(tss.terminated)[5:])
+    assert np.all(reward[5:] == 0) and np.all(np.asarray(tss.info["reward/step_cost"])[5:] == 0)
+    np.testing.assert_array_equal(np.asarray(states.t)[5:], SWARM["max_steps"])  # held, t stops
+    np.testing.assert_array_equal(np.asarray(states.qpos)[5], np.asarray(states.qpos)[7])
+
+
 def test_swarm_sizes_arena_and_limits():
     env = swarm_bench.make("catmouse-swarm")
     assert env.task_id == "catmouse-swarm-v0" and (env.num_agents, env.n_mice) == (256, 128)

@@ -81,6 +81,21 @@ def test_register_all_is_idempotent_and_quiet():
     assert after == before
 
 
+def test_usage_table_lists_every_registered_gymnasium_id():
+    # docs/usage.md's table of Gymnasium ids, read from the file, against the live registry.
+    import re
+    from pathlib import Path
+
+    usage = (Path(__file__).resolve().parents[1] / "docs" / "usage.md").read_text(encoding="utf-8")
+    section = usage[usage.index("## 3. Gymnasium"):]
+    section = section[:section.index("\n## ", 1)]
+    row = r"^\| ([a-z0-9-]+-v\d+) \| `(swarm_bench/[A-Za-z0-9]+-v\d+)` \|$"
+    table = dict(re.findall(row, section, re.M))
+    registered = {spec.kwargs["task_id"]: gid for gid, spec in gymnasium.registry.items()
+                  if gid.startswith("swarm_bench/")}
+    assert len(registered) >= 5 and table == registered, f"docs/usage.md lists {table}, registered: {registered}"
+
+
 def test_import_registers_without_heavy_imports():
     code = ("import sys, gymnasium, swarm_bench; "
             "ids = [k for k in gymnasium.registry if k.startswith('swarm_bench/')]; "

@@ -28,7 +28,8 @@ from swarm_bench.core.io import atomic_write_text
 TINY = {"num_envs": 2, "num_steps": 4, "num_minibatches": 1, "update_epochs": 1, "hidden_size": 8,
         "hidden_layers": 1}
 #: A small local-observation swarm (auto search: dense below 128 x 128 pairs, a small program).
-LOCAL = {"n_cats": 4, "n_mice": 2, "max_steps": 6, "neighbour_search": "auto", "agent_id": False}
+#: No agent_id key: the swarm's default (baselines.config.task_defaults) must allow transfer.
+LOCAL = {"n_cats": 4, "n_mice": 2, "max_steps": 6, "neighbour_search": "auto"}
 
 
 def _args(*argv):
@@ -57,6 +58,8 @@ def local_run(tmp_path_factory):
 
 
 def test_local_policy_runs_unchanged_at_a_larger_swarm(local_run, capsys):
+    # Trained with the defaults: catmouse-swarm's observation is size-invariant, so no agent id.
+    assert json.loads((local_run / "config.json").read_text())["algo_config"]["agent_id"] is False
     own = (local_run / "eval.json").read_bytes()
     rc = eval_cli.run(_args(local_run, "--override", "n_cats=24", "n_mice=12", "--episodes", 3,
                             "--n-boot", 20))
@@ -66,8 +69,7 @@ def test_local_policy_runs_unchanged_at_a_larger_swarm(local_run, capsys):
     assert (local_run / "eval.json").read_bytes() == own          # the run's own file untouched
     obj = json.loads(path.read_text())
     meta = obj["metadata"]
-    task = {k: v for k, v in LOCAL.items() if k != "agent_id"}
-    big = swarm_bench.make("catmouse-swarm", **{**task, "n_cats": 24, "n_mice": 12})
+    big = swarm_bench.make("catmouse-swarm", **{**LOCAL, "n_cats": 24, "n_mice": 12})
     assert meta["config_hash"] == big.config_hash and meta["n_agents"] == 24
     assert meta["task_config"]["n_cats"] == 24
     assert meta["task_config"]["arena_size"] == pytest.approx(big.cfg.side())

@@ -131,3 +131,33 @@ def test_compacted_autoreset_syncs_over_a_named_vmap():
         np.testing.assert_array_equal(np.asarray(x)[1], np.asarray(z))
     with pytest.raises(ValueError, match="reset_capacity"):
         Batched(AutoReset(env), 8, reset_capacity=0)
+
+
+def _plain_leaves(tree) -> list[np.ndarray]:
+    """The leaves of a state as numpy arrays (PRNG keys as their key data)."""
+    is_key = lambda x: jnp.issubdtype(x.dtype, jax.dtypes.prng_key)
+    return [np.asarray(jax.random.key_data(x) if is_key(x) else x) for x in jax.tree.leaves(tree)]
+
+
+@pytest.mark.parametrize("task", ["catmouse-grid-v0", "lumberjacks-grid-v0"])
+def test_stepping_past_the_end_holds_the_episode_and_pays_nothing(task):
+    # Gymnasium/JaxMARL users expect no reward after the end: the bare step holds an ended
+    # episode (core/types.hold_after_end), under jit, and pays zero in every reward term.
+    # (The continuous tasks: tests/test_catmouse_continuous.py and test_catmouse_swarm.py.)
+    env = swarm_bench.make(task, max_steps=2)
+    step = jax.jit(env.step)
+    state, ts = jax.jit(env.reset)(jax.random.key(0))
+    actions = jnp.ones(env.action_shape, jnp.int32)
+    for _ in range(2):
+        state, ts = step(state, actions)
+    assert bool(ts.truncated) and not bool(ts.terminated) and float(jnp.sum(jnp.abs(ts.reward))) > 0
+    ended = state
+    for _ in range(3):
+        state, after = step(state, actions)
+        assert float(jnp.max(jnp.abs(after.reward))) == 0.0
+        terms = [v for k, v in after.info.items() if k.startswith("reward/")]
+        assert terms and all(float(jnp.max(jnp.abs(v))) == 0.0 for v in terms)
+        assert bool(after.truncated) and not bool(after.terminated)
+        np.testing.assert_array_equal(np.asarray(after.obs), np.asarray(ts.obs))
+    for a, b in zip(_plain_leaves(ended), _plain_leaves(state), strict=True):  # the whole state held
+        np.testing.assert_array_equal(a, b)

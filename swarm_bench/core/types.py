@@ -167,6 +167,25 @@ def total_reward(terms: dict[str, jax.Array], n_agents: int) -> jax.Array:
     return jnp.broadcast_to(jnp.asarray(out, jnp.float32), (n_agents,))
 
 
+# --- stepping past the end of an episode ----------------------------------------------
+# The functional envs do not reset themselves (AutoReset does, for trainers). A step taken
+# from a state whose episode had already ended (time limit reached, or terminated) is a
+# no-op: the state is held as it was, every reward term is zero and ``ts.terminated`` /
+# ``ts.truncated`` stay as they were at the end, so a loop that forgets to reset earns
+# nothing after the end instead of silently collecting rewards past truncation. Both
+# helpers are a select per array: jit/vmap-compatible, and bit-identical to the plain step
+# wherever the episode has not ended (the pinned rollout digests are unchanged).
+
+def hold_after_end(ended: jax.Array, old: Any, new: Any) -> Any:
+    """``new`` (a state pytree), or ``old`` unchanged where ``ended`` (scalar bool) is set."""
+    return jax.tree.map(lambda a, b: jax.lax.select(ended, a, b), old, new)
+
+
+def zero_after_end(ended: jax.Array, terms: dict[str, Any]) -> dict[str, jax.Array]:
+    """The reward ``terms`` (per-agent arrays or scalars), each zero where ``ended`` is set."""
+    return {k: jnp.where(ended, jnp.zeros_like(jnp.asarray(v, jnp.float32)), v) for k, v in terms.items()}
+
+
 def sanitize_continuous(actions: jax.Array, low: float, high: float) -> tuple[jax.Array, jax.Array]:
     """Clip continuous ``actions`` to ``[low, high]`` and zero non-finite entries.
 

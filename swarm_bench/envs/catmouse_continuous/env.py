@@ -28,9 +28,11 @@ from swarm_bench.core.types import (
     Env,
     LocalityView,
     Timestep,
+    hold_after_end,
     reward_terms_info,
     sanitize_continuous,
     total_reward,
+    zero_after_end,
 )
 from swarm_bench.envs.catmouse_continuous import mice
 from swarm_bench.envs.catmouse_continuous.scene import SceneParams, build_model, layout
@@ -215,9 +217,17 @@ class CatMouseContinuous(Env):
         caught = state.caught | jnp.any(close, axis=0)
         qvel = qvel.reshape(-1, 2).at[n:].multiply(~caught[:, None]).reshape(-1)   # caught mice stop
         new = state.replace(key=key, t=state.t + 1, qpos=qpos, qvel=qvel, heading=heading, caught=caught)
-        terminated = jnp.all(caught) | ~ok
-        return new, self._timestep(new, self._get_reward(new, close), terminated, n_invalid,
-                                   jnp.sum(~finite).astype(jnp.int32))
+        # A step from an ended episode holds it (core/types.hold_after_end): no reward, flags kept.
+        ended = self.episode_ended(state)
+        new = hold_after_end(ended, state, new)
+        terminated = jnp.all(new.caught) | (~ok & ~ended)
+        return new, self._timestep(new, zero_after_end(ended, self._get_reward(new, close)), terminated,
+                                   n_invalid, jnp.sum(~finite).astype(jnp.int32))
+
+    def episode_ended(self, state) -> jax.Array:
+        """Scalar bool: ``state``'s episode is over (time limit reached or every mouse caught);
+        stepping it is a no-op with zero reward (see ``core/types.hold_after_end``)."""
+        return (state.t >= self.cfg.max_steps) | jnp.all(state.caught)
 
     def global_state(self, state: CatMouseState) -> jax.Array:
         """``[4N + 5M + 1]``: positions / L, velocities / speed (cats then mice), caught, t / max_steps."""

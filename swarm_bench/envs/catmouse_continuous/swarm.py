@@ -40,7 +40,14 @@ import jax.numpy as jnp
 from swarm_bench.core.components import components_from_neighbours
 from swarm_bench.core.config import param
 from swarm_bench.core.neighbours import knn
-from swarm_bench.core.types import Timestep, reward_terms_info, sanitize_continuous, total_reward
+from swarm_bench.core.types import (
+    Timestep,
+    hold_after_end,
+    reward_terms_info,
+    sanitize_continuous,
+    total_reward,
+    zero_after_end,
+)
 from swarm_bench.envs.catmouse_continuous import mice
 from swarm_bench.envs.catmouse_continuous.env import (
     CatMouseContinuous,
@@ -165,8 +172,10 @@ class CatMouseSwarm(CatMouseContinuous):
         caught = state.caught | (per_mouse.count > 0)
         qvel = qvel.reshape(-1, 2).at[n:].multiply(~caught[:, None]).reshape(-1)
         new = state.replace(key=key, t=state.t + 1, qpos=qpos, qvel=qvel, heading=heading, caught=caught)
-        terminated = jnp.all(caught) | ~ok
-        terms = self._swarm_reward(new, per_cat.count)
+        ended = self.episode_ended(state)  # v0's rule: a step from an ended episode holds it
+        new = hold_after_end(ended, state, new)
+        terminated = jnp.all(new.caught) | (~ok & ~ended)
+        terms = zero_after_end(ended, self._swarm_reward(new, per_cat.count))
         over = over_m + per_cat.overflow + per_mouse.overflow
         nonfinite = jnp.sum(~finite).astype(jnp.int32)
         return new, self._swarm_timestep(new, terms, terminated, n_invalid, nonfinite, over)

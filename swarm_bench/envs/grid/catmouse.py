@@ -37,7 +37,15 @@ from gymnasium import spaces
 from swarm_bench.core import locality, rng
 from swarm_bench.core.config import param
 from swarm_bench.core.spaces import layout_box
-from swarm_bench.core.types import Env, LocalityView, Timestep, reward_terms_info, total_reward
+from swarm_bench.core.types import (
+    Env,
+    LocalityView,
+    Timestep,
+    hold_after_end,
+    reward_terms_info,
+    total_reward,
+    zero_after_end,
+)
 from swarm_bench.envs.grid.common import (
     KING_MOVES,
     cell_counts,
@@ -156,11 +164,14 @@ class CatMouseGrid(Env):
         per_cat = jnp.sum(same & newly[None, :], axis=1).astype(jnp.float32)
         # The paper's code multiplied each catch by the number of agents.
         pay = self.cfg.catch_reward * (self.cfg.n_cats if self.cfg.rules == "paper-code" else 1)
-        terms = {"step_cost": self.cfg.step_cost, "catch": pay * per_cat}
+        # A step from an ended episode holds it (core/types.hold_after_end): no reward, flags kept.
+        ended = (state.t >= self.cfg.max_steps) | jnp.all(state.caught)
+        terms = zero_after_end(ended, {"step_cost": self.cfg.step_cost, "catch": pay * per_cat})
         caught = state.caught | newly
         new = CatMouseGridState(key=key, t=state.t + 1, cat_pos=cat_pos, mouse_pos=mouse_pos, caught=caught)
-        terminated = jnp.all(caught)
-        return new, self._timestep(new, terms, terminated, jnp.sum(newly).astype(jnp.int32))
+        new = hold_after_end(ended, state, new)
+        terminated = jnp.all(new.caught)
+        return new, self._timestep(new, terms, terminated, jnp.sum(newly & ~ended).astype(jnp.int32))
 
     def global_state(self, state: CatMouseGridState) -> jax.Array:
         """Cat and mouse count grids (row-major), cat positions in [0, 1], t / max_steps."""

@@ -31,7 +31,15 @@ from gymnasium import spaces
 
 from swarm_bench.core.config import param
 from swarm_bench.core.locality import locality_info, observation_mask
-from swarm_bench.core.types import Env, LocalityView, Timestep, reward_terms_info, total_reward
+from swarm_bench.core.types import (
+    Env,
+    LocalityView,
+    Timestep,
+    hold_after_end,
+    reward_terms_info,
+    total_reward,
+    zero_after_end,
+)
 from swarm_bench.envs.grid.common import (
     CROSS_MOVES,
     cell_counts,
@@ -239,15 +247,16 @@ class LumberjacksGrid(Env):
             paid = jnp.broadcast_to(jnp.sum(cut_now).astype(jnp.float32), (cfg.n_agents,))
         else:
             paid = jnp.sum(on & cut_now[None, :], axis=1).astype(jnp.float32)  # 0 or 1 per agent
-        terms = {"step_cost": cfg.step_reward, "cut": cfg.tree_reward * paid}
-        t = state.t + 1
-        tree_cut = state.tree_cut | cut_now
-        new = state.replace(t=t, agent_pos=pos, tree_cut=tree_cut)
-        terminated = jnp.all(tree_cut)
-        truncated = (t >= cfg.max_steps) & ~terminated
+        # A step from an ended episode holds it (core/types.hold_after_end): no reward, flags kept.
+        ended = (state.t >= cfg.max_steps) | jnp.all(state.tree_cut)
+        terms = zero_after_end(ended, {"step_cost": cfg.step_reward, "cut": cfg.tree_reward * paid})
+        new = hold_after_end(ended, state, state.replace(t=state.t + 1, agent_pos=pos,
+                                                         tree_cut=state.tree_cut | cut_now))
+        terminated = jnp.all(new.tree_cut)
+        truncated = (new.t >= cfg.max_steps) & ~terminated
         ts = Timestep(obs=self._observe(new), reward=total_reward(terms, cfg.n_agents),
                       terminated=terminated, truncated=truncated,
-                      info=self._info(new, jnp.sum(cut_now), jnp.sum(~valid), terms))
+                      info=self._info(new, jnp.sum(cut_now & ~ended), jnp.sum(~valid), terms))
         return new, ts
 
     def global_state(self, state: LumberjacksState) -> jax.Array:
