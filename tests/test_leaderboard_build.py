@@ -16,7 +16,7 @@ import pytest
 
 from swarm_bench.cli import build_parser
 from swarm_bench.cli import leaderboard as leaderboard_cli
-from swarm_bench.leaderboard import build, render, scoring, trust
+from swarm_bench.leaderboard import build, duplicates, render, scoring
 
 
 def _run_build(subs: Path, out: Path, board_path: Path) -> int:
@@ -320,14 +320,14 @@ def test_duplicates_by_params_and_by_returns(tmp_path):
     t0 = F.TASKS[0][0]
     partial = F.submission("d", "D", F.seed_returns(0.7, 4))
     partial["results"][t0]["seeds"]["2"]["returns"] = list(obj["results"][t0]["seeds"]["4"]["returns"])
-    flags = trust.duplicate_flags([("20260105_b", other, False), ("20260101_a", obj, False),
+    flags = duplicates.duplicate_flags([("20260105_b", other, False), ("20260101_a", obj, False),
                                    ("20260103_c", fresh, False), ("20260104_d", partial, False)])
     assert flags == {
         "20260105_b": [f"duplicate: {F.TASKS[1][0]} seed 0 has the same parameters as 20260101_a "
                        f"({F.TASKS[1][0]} seed 3)"],
         "20260104_d": [f"duplicate: {t0} seed 2 has the same returns as 20260101_a ({t0} seed 4)"]}
     # A pinned entry is the original even when its folder sorts later.
-    flags = trust.duplicate_flags([("20260101_a", obj, False), ("20260109_z", obj, True)])
+    flags = duplicates.duplicate_flags([("20260101_a", obj, False), ("20260109_z", obj, True)])
     assert set(flags) == {"20260101_a"}
 
 
@@ -398,7 +398,7 @@ def test_build_rejects_bad_folders(tmp_path):
     (subs / "not-a-submission").rmdir()
     (subs / "20260101_dup").mkdir()
     (subs / "20260101_dup" / "submission.json").write_text('{"board": "x", "board": "y"}')
-    with pytest.raises(ValueError, match="duplicate JSON key"):
+    with pytest.raises(ValueError, match="duplicate key"):
         _run_build(subs, tmp_path / "out", board_path)
     assert not (tmp_path / "out").exists()  # nothing written by a failing build
 

@@ -154,8 +154,11 @@ def test_returns_outside_the_task_range_are_problems(tmp_path, value):
     raw = raw.replace(first, value, 1)  # seed 0's second return (0.333...) of catmouse-grid
     (folder / "submission.json").write_text(raw)
     probs = validate_submission(folder, board)
-    assert_problem(probs, f'{G}.seeds["0"].returns[1]', "what the task can pay")
-    assert all("outside" in p.problem for p in probs if "returns" in p.where)
+    # Numbers beyond what a double holds are stopped by the numeric gate while parsing
+    # (swarm_bench.core.numbers); the others by the task's range.
+    beyond = abs(float(value)) > 1e300
+    assert_problem(probs, f'{G}.seeds["0"].returns[1]', "too large" if beyond else "what the task can pay")
+    assert all(("too large" if beyond else "outside") in p.problem for p in probs if "returns" in p.where)
     _one_line(probs)
 
 
@@ -165,12 +168,16 @@ def test_build_refuses_unpayable_returns_without_a_traceback(tmp_path):
     bad = F.submission("huge", "Huge", F.seed_returns(1.0, 9))
     bad["results"]["catmouse-grid-v0"]["seeds"]["3"]["returns"][0] = 10 ** 400
     F.write_submission(subs, "20260105_huge", bad)
-    with pytest.raises(ValueError, match=r"20260105_huge.*seed 3 return \[0\] an integer of about 401 digits "
-                                         r"is outside \[-1e\+06, 1e\+06\]"):
+    with pytest.raises(ValueError, match=r"20260105_huge.*an integer of about 401 digits is too large.*"
+                                         r'seeds\["3"\]\.returns\[0\]'):
         build.build(subs, tmp_path / "site", board)
     bad["results"]["catmouse-grid-v0"]["seeds"]["3"]["returns"][0] = 1.7e308
     F.write_submission(subs, "20260105_huge", bad)
-    with pytest.raises(ValueError, match=r"seed 3 return \[0\] 1.7e\+308 is outside"):
+    with pytest.raises(ValueError, match=r'1.7e\+308 is too large.*seeds\["3"\]\.returns\[0\]'):
+        build.build(subs, tmp_path / "site", board)
+    bad["results"]["catmouse-grid-v0"]["seeds"]["3"]["returns"][0] = 1.7e6  # a double, outside the range
+    F.write_submission(subs, "20260105_huge", bad)
+    with pytest.raises(ValueError, match=r"seed 3 return \[0\] 1.7e\+06 is outside"):
         build.build(subs, tmp_path / "site", board)
 
 

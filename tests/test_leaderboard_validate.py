@@ -19,7 +19,7 @@ import pytest
 import swarm_bench
 from swarm_bench.cli import main
 from swarm_bench.leaderboard import board as board_mod
-from swarm_bench.leaderboard import schema, validate
+from swarm_bench.leaderboard import files, schema, validate
 from swarm_bench.leaderboard.board import check_installed_hashes, load_board
 from swarm_bench.leaderboard.params_io import save_params
 from swarm_bench.leaderboard.validate import validate_submission
@@ -478,7 +478,7 @@ def test_disallowed_and_unreferenced_files(tmp_path, board):
 
 def test_size_limits(tmp_path, board, monkeypatch):
     folder, sub = make_submission(tmp_path)
-    monkeypatch.setattr(validate, "MAX_SUBMISSION_BYTES", 1000)
+    monkeypatch.setattr(files, "MAX_SUBMISSION_BYTES", 1000)
     assert_problem(validate_submission(folder, board), "submission.json", "more than the limit 1000")
     monkeypatch.undo()
     # A sparse 17 MiB params file: over the per-file limit (never read).
@@ -487,7 +487,7 @@ def test_size_limits(tmp_path, board, monkeypatch):
         fh.truncate(17 * validate.MIB)
     probs = validate_submission(folder, board)
     assert_problem(probs, str(big.relative_to(folder)), "more than the limit")
-    monkeypatch.setattr(validate, "MAX_DIR_BYTES", 16 * validate.MIB)
+    monkeypatch.setattr(files, "MAX_DIR_BYTES", 16 * validate.MIB)
     assert_problem(validate_submission(folder, board), ".", "more than the limit")
 
 

@@ -15,6 +15,8 @@ import difflib
 import math
 from typing import Any, TypeVar
 
+from swarm_bench.core import numbers
+
 C = TypeVar("C")
 
 _BOOL_STRINGS = {"true": True, "1": True, "yes": True, "false": False, "0": False, "no": False}
@@ -67,40 +69,37 @@ def valid_keys_message(cfg: Any) -> str:
 
 
 def _coerce(f: dataclasses.Field, value: Any, owner: str) -> Any:
-    """Convert ``value`` to the field's type; strings (from the CLI) are parsed."""
+    """Convert ``value`` to the field's type; strings (from the CLI) are parsed.
+
+    Numbers go through the numeric gate (:mod:`swarm_bench.core.numbers`): booleans, NaN,
+    infinities and magnitudes beyond what a double holds (``10**400`` from JSON or TOML,
+    ``"1e400"`` from the command line) are a one-line ``ValueError`` naming the field,
+    never an ``OverflowError``.
+    """
     typ = f.type if isinstance(f.type, str) else f.type.__name__
     bad = ValueError(
-        f"{owner}: {f.name}={value!r} has the wrong type; expected {describe_field(f)}"
+        f"{owner}: {f.name}={numbers.shown(value)} has the wrong type; expected {describe_field(f)}"
     )
+    if typ in ("int", "float"):
+        if isinstance(value, bool) or not isinstance(value, int | float | str):
+            raise bad
+        try:
+            if typ == "int":
+                if isinstance(value, float) and not value.is_integer():
+                    raise bad
+                v = numbers.parse(value, f.name, integer=True)
+                # Integer fields reach JAX and NumPy as int64: a larger one overflows there.
+                return numbers.check(v, f.name, lo=-(2 ** 63), hi=2 ** 63 - 1)
+            return numbers.as_float(value, f.name)
+        except numbers.NumberError as exc:
+            if exc.syntax:
+                raise bad from None
+            raise ValueError(f"{owner}: {f.name}: {exc.reason}; expected {describe_field(f)}") from None
     if typ == "bool":
         if isinstance(value, bool):
             return value
         if isinstance(value, str) and value.lower() in _BOOL_STRINGS:
             return _BOOL_STRINGS[value.lower()]
-        raise bad
-    if typ == "int":
-        if isinstance(value, bool):
-            raise bad
-        if isinstance(value, int):
-            return value
-        if isinstance(value, float) and value.is_integer():
-            return int(value)
-        if isinstance(value, str):
-            try:
-                return int(value)
-            except ValueError:
-                raise bad from None
-        raise bad
-    if typ == "float":
-        if isinstance(value, bool):
-            raise bad
-        if isinstance(value, (int, float)):
-            return float(value)
-        if isinstance(value, str):
-            try:
-                return float(value)
-            except ValueError:
-                raise bad from None
         raise bad
     if typ == "str":
         if isinstance(value, str):
@@ -114,12 +113,33 @@ def _check_range(f: dataclasses.Field, value: Any, owner: str) -> None:
     if value in m.get("allow", ()):
         return
     if m.get("choices") is not None and value not in m["choices"]:
-        raise ValueError(f"{owner}: {f.name}={value!r} is not allowed; expected {describe_field(f)}")
+        raise ValueError(f"{owner}: {f.name}={numbers.shown(value)} is not allowed; "
+                         f"expected {describe_field(f)}")
     if isinstance(value, (int, float)) and not isinstance(value, bool):
         if isinstance(value, float) and not math.isfinite(value):
             raise ValueError(f"{owner}: {f.name}={value!r} must be finite; expected {describe_field(f)}")
         if (m.get("lo") is not None and value < m["lo"]) or (m.get("hi") is not None and value > m["hi"]):
-            raise ValueError(f"{owner}: {f.name}={value!r} is out of range; expected {describe_field(f)}")
+            raise ValueError(f"{owner}: {f.name}={numbers.shown(value)} is out of range; "
+                             f"expected {describe_field(f)}")
+
+
+def did_you_mean(word: str, choices: Any) -> str:
+    """`` Did you mean 'x'?`` for the choice closest to a mistyped ``word`` (difflib), or ``""``.
+
+    The one suggestion mechanism of every "unknown ..." message: config keys, train's
+    overrides, task ids.
+    """
+    close = difflib.get_close_matches(str(word)[:200], [str(c) for c in choices], n=1)
+    return f" Did you mean {close[0]!r}?" if close else ""
+
+
+def _with_default(f: dataclasses.Field, default: Any) -> dataclasses.Field:
+    """A copy of ``f`` whose default (as error messages show it) is ``default``."""
+    import copy
+
+    g = copy.copy(f)
+    g.default = default
+    return g
 
 
 def apply_overrides(cfg: C, overrides: dict[str, Any], owner: str = "config") -> C:
@@ -132,13 +152,13 @@ def apply_overrides(cfg: C, overrides: dict[str, Any], owner: str = "config") ->
     clean = {}
     for key, value in overrides.items():
         if key not in fields:
-            close = difflib.get_close_matches(key, list(fields), n=1)
-            hint = f" Did you mean {close[0]!r}?" if close else ""
             raise ValueError(
-                f"{owner}: unknown key {key!r}.{hint} Valid keys:\n{valid_keys_message(cfg)}"
+                f"{owner}: unknown key {key!r}.{did_you_mean(key, fields)} Valid keys:\n{valid_keys_message(cfg)}"
             )
-        v = _coerce(fields[key], value, owner)
-        _check_range(fields[key], v, owner)
+        # Errors quote the default the override replaces (IPPO's lr 5e-4 from its TOML), not the class's.
+        field = _with_default(fields[key], getattr(cfg, key))
+        v = _coerce(field, value, owner)
+        _check_range(field, v, owner)
         clean[key] = v
     new = dataclasses.replace(cfg, **clean)
     for f in dataclasses.fields(new):

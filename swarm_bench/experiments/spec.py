@@ -49,6 +49,8 @@ import tomllib
 from pathlib import Path
 from typing import Any
 
+from swarm_bench.core.numbers import as_float
+
 FORMAT = "swarm-bench-experiment-v1"
 #: Metrics a claim can compare (see swarm_bench.experiments.report).
 METRICS = ("final", "auc", "train_max")
@@ -63,6 +65,25 @@ _EXP_KEYS = {"name", "title", "paper", "base", "variants", "labels", "tasks", "r
 _CLAIM_KEYS = {"text", "x", "y", "experiments", "metric"}
 _SELECT_KEYS = {"algo", "variant", "rules", "task"}
 _NAME_RE = re.compile(r"^[a-z0-9][a-z0-9-]*$")
+
+
+def _for_algorithm(spec, overrides: dict[str, Any], algo: str) -> dict[str, Any]:
+    """The task overrides ``algo`` trains with: those of the cell, except that an algorithm
+    that reads nothing from communication (no belief: :data:`ALGORITHMS`' third field) gets
+    the task's default ``comm_radius``.
+
+    Why: communication reaches a policy only through the belief (docs/tasks/*.md), so IPPO
+    at "no communication" and at "communication radius 1" computes the same thing; as two
+    runs they were two XLA programs whose float rounding differed, and their scores did
+    too (by chance: P(X > Y) 0.26-0.59, never settled). One run makes them tie by
+    construction, and costs one training instead of two.
+    """
+    from swarm_bench.baselines.config import ALGORITHMS
+    from swarm_bench.registry import resolved_config
+
+    if "comm_radius" not in overrides or ALGORITHMS[algo][2]:
+        return overrides
+    return {**overrides, "comm_radius": resolved_config(spec, {}).comm_radius}
 
 
 @dataclasses.dataclass(frozen=True)
@@ -214,17 +235,28 @@ def _paper_scores(where: str, table: Any, tasks: tuple[str, ...], algos: tuple[s
                     or not all(isinstance(v, (int, float)) and not isinstance(v, bool) for v in values)):
                 _fail(f"{where}: paper_scores.{task}.{algo}",
                       f"expected {n_variants} numbers, one per variant")
-            out.append((task, algo, tuple(float(v) for v in values)))
+            try:  # the numeric gate (swarm_bench.core.numbers): a 401-digit integer is no score
+                out.append((task, algo, tuple(as_float(v, f"paper_scores.{task}.{algo}") for v in values)))
+            except ValueError as exc:
+                _fail(where, str(exc))
     return tuple(sorted(out))
 
 
+#: Largest seed value (seeds become PRNG keys as 32-bit data).
+MAX_SEED = 2**31 - 1
+
+
 def _seeds(where: str, value: Any) -> tuple[int, ...]:
-    if isinstance(value, int) and not isinstance(value, bool) and value >= 1:
+    # A cell's seeds train in one run: the same cap as ``swarm-bench train --seeds``.
+    from swarm_bench.baselines.create_run import MAX_SEEDS
+
+    if isinstance(value, int) and not isinstance(value, bool) and 1 <= value <= MAX_SEEDS:
         return tuple(range(value))
-    if (isinstance(value, list) and value and len(set(value)) == len(value)
-            and all(isinstance(s, int) and not isinstance(s, bool) and s >= 0 for s in value)):
+    if (isinstance(value, list) and value and len(value) <= MAX_SEEDS and len(set(value)) == len(value)
+            and all(isinstance(s, int) and not isinstance(s, bool) and 0 <= s <= MAX_SEED for s in value)):
         return tuple(value)
-    _fail(where, "seeds must be a count >= 1 or a list of distinct seeds >= 0")
+    _fail(where, f"seeds must be a count in [1, {MAX_SEEDS}] or a list of at most {MAX_SEEDS} distinct "
+                 f"seeds in [0, {MAX_SEED}]")
     raise AssertionError  # unreachable
 
 
@@ -272,6 +304,9 @@ def load_plan(path: str | Path, seeds: int | None = None, env_steps: int | None 
         raise ValueError(f"{src}: no such experiment file") from None
     except tomllib.TOMLDecodeError as exc:
         raise ValueError(f"{src}: not valid TOML ({exc})") from None
+    except RecursionError:  # tomllib recurses once per level: thousands of [[[ ... or {a={a=...
+        raise ValueError(f"{src}: arrays or tables nested too deeply for an experiment file (its values are "
+                         "at most a few levels deep); fix the file") from None
     _check_keys(src, raw, _TOP_KEYS)
     if raw.get("format") != FORMAT:
         _fail(src, f"format must be {FORMAT!r} (got {raw.get('format')!r})")
@@ -352,7 +387,8 @@ def load_plan(path: str | Path, seeds: int | None = None, env_steps: int | None 
                         _fail(vwhere, _one_line(exc))
                     for algo in algos:
                         cells.append(Cell(experiment=name, task=spec.task_id, rules=rule, variant=label,
-                                          algo=algo, task_overrides=tuple(sorted(ov.items())),
+                                          algo=algo, task_overrides=tuple(sorted(
+                                              _for_algorithm(spec, ov, algo).items())),
                                           algo_overrides=tuple(sorted(algo_ov.items())), seeds=exp_seeds,
                                           env_steps=exp_steps, eval_episodes=eval_episodes,
                                           eval_every=eval_every))

@@ -30,6 +30,8 @@ import tomllib
 from pathlib import Path
 from typing import Any
 
+from swarm_bench.core import numbers
+
 #: The board ``submit`` and ``build`` use when none is named.
 DEFAULT_BOARD = "swarm-300k"
 #: Board names, method slugs and reference names: lowercase words joined by single hyphens.
@@ -247,16 +249,17 @@ def _keys(obj: Any, where: str, required: tuple[str, ...], optional: tuple[str, 
 
 def _int(v: Any, where: str, lo: int) -> int:
     if isinstance(v, bool) or not isinstance(v, int):
-        raise ValueError(f"{where}: expected an integer, got {v!r}")
+        raise ValueError(f"{where}: expected an integer, got {numbers.shown(v)}")
     if v < lo:
-        raise ValueError(f"{where}: must be >= {lo}, got {v}")
-    return v
+        raise ValueError(f"{where}: must be >= {lo}, got {numbers.shown(v)}")
+    return int(numbers.check(v, where))  # the numeric gate: no integer beyond 1e300
 
 
 def _float(v: Any, where: str) -> float:
-    if isinstance(v, bool) or not isinstance(v, int | float) or not math.isfinite(v):
-        raise ValueError(f"{where}: expected a finite number, got {v!r}")
-    return float(v)
+    try:
+        return numbers.as_float(v, where) if not isinstance(v, str) else numbers.check(v, where)
+    except numbers.NumberError as exc:
+        raise ValueError(f"{where}: expected a finite number, {exc.reason}") from None
 
 
 def _str(v: Any, where: str, pattern: re.Pattern[str] | None = None, what: str = "") -> str:

@@ -17,68 +17,40 @@ JSON; no submitted code is imported or run, and JAX is never imported.
 from __future__ import annotations
 
 import dataclasses
-import json
 import os
 from pathlib import Path
-from typing import Any
 
+from swarm_bench.core.bounded import UnsafeFile
 from swarm_bench.core.io import atomic_write_bytes
 from swarm_bench.leaderboard import board as board_mod
-from swarm_bench.leaderboard import plots, render, scoring, trust
+from swarm_bench.leaderboard import duplicates, files, plots, render, scoring, trust
 from swarm_bench.leaderboard.board import DEFAULT_BOARD, SUBMISSION_DIR_RE, Board
-from swarm_bench.leaderboard.jsonlimits import depth_problem
-from swarm_bench.leaderboard.validate import MAX_SUBMISSION_BYTES, MAX_VERIFICATION_BYTES, read_limited
+from swarm_bench.leaderboard.jsonparse import parse_json_bytes
 
 #: Files a build writes (names inside ``--out``).
 OUTPUT_FILES = ("index.html", "leaderboard.md", "leaderboard.json", "leaderboard.csv",
                 "aggregate_iqm.png", "performance_profiles.png")
 
 
-def _reject_duplicates(pairs: list[tuple[str, Any]]) -> dict[str, Any]:
-    obj = dict(pairs)
-    if len(obj) != len(pairs):  # linear: counting with list.count was quadratic in the keys
-        seen: set[str] = set()
-        dup = sorted({k for k, _ in pairs if k in seen or seen.add(k)})
-        shown = ", ".join(repr(k[:40]) for k in dup[:5])
-        shown += f" and {len(dup) - 5} more" if len(dup) > 5 else ""
-        raise ValueError(f"duplicate JSON key(s) {shown}")
-    return obj
+def _read_bounded(d: Path, name: str) -> bytes | None:
+    """The bytes of ``d/name`` through the bounded reader (:func:`.files.read_file`), None when absent.
 
-
-def _reject_constant(name: str) -> Any:
-    raise ValueError(f"non-finite number {name} is not valid JSON")
-
-
-def parse_json_bytes(data: bytes, where: str) -> Any:
-    """Strict, depth-bounded JSON (UTF-8, no duplicate keys, no NaN); ``ValueError`` names ``where``."""
+    ``ValueError`` (one line) for a symlink, a FIFO or other special file, or a file over
+    its size limit: nothing is opened before ``lstat`` says it is a regular file.
+    """
     try:
-        text = data.decode("utf-8")
-        too_deep = depth_problem(text)
-        if too_deep is not None:
-            raise ValueError(too_deep)
-        return json.loads(text, object_pairs_hook=_reject_duplicates, parse_constant=_reject_constant)
-    except (UnicodeDecodeError, ValueError, RecursionError) as exc:
-        raise ValueError(f"{where} is not valid JSON ({exc}); fix the file") from None
-
-
-def _read_bounded(path: Path, limit: int) -> bytes | None:
-    """The bytes of regular file ``path`` (no symlink), None when absent; ``ValueError`` over ``limit``."""
-    if not path.is_file() or path.is_symlink():
-        return None
-    data = read_limited(path, limit)
-    if data is None:
-        raise ValueError(f"{path} cannot be read; fix its permissions")
-    if len(data) > limit:
-        raise ValueError(f"{path} is larger than the limit {limit} bytes; run 'swarm-bench leaderboard "
-                         "validate' on it")
-    return data
+        return files.read_file(d, name)
+    except UnsafeFile as exc:
+        if exc.kind == "missing":
+            return None
+        raise ValueError(f"{exc}; run 'swarm-bench leaderboard validate' on {d}") from None
 
 
 def _load_one(d: Path, board: Board) -> tuple[scoring.SubmissionInput | None, list[str]]:
     """``(submission, notes)`` of one folder (None: another board's); ``ValueError`` if unusable."""
     if not SUBMISSION_DIR_RE.match(d.name):
         raise ValueError(f"{d}: submission folders must be named <yyyymmdd>_<slug>; rename it")
-    raw = _read_bounded(d / "submission.json", MAX_SUBMISSION_BYTES)
+    raw = _read_bounded(d, "submission.json")
     if raw is None:
         raise ValueError(f"{d}: no submission.json; remove the folder or add the file")
     data = parse_json_bytes(raw, str(d / "submission.json"))
@@ -86,7 +58,7 @@ def _load_one(d: Path, board: Board) -> tuple[scoring.SubmissionInput | None, li
         raise ValueError(f"{d / 'submission.json'}: expected a JSON object at the top level")
     if data.get("board") != board.name:
         return None, [f"{d.name}: skipped (board {data.get('board')!r}, not {board.name!r})"]
-    ver = _read_bounded(d / "verification.json", MAX_VERIFICATION_BYTES)
+    ver = _read_bounded(d, "verification.json")
     tier, findings = trust.check_pin(d.name, board, raw, ver)
     notes = [f"{d.name}: {f.where} {f.problem} (tier {tier})" for f in findings]
     return scoring.SubmissionInput(folder=d.name, data=data, tier=tier), notes
@@ -119,7 +91,7 @@ def load_submissions(submissions_dir: str | os.PathLike, board: Board) -> tuple[
     if errors:
         raise ValueError(f"{len(errors)} submission folder(s) cannot be built (fix them, or check them "
                          "with 'swarm-bench leaderboard validate'):\n  " + "\n  ".join(errors))
-    flags = trust.duplicate_flags([(s.folder, s.data, s.tier in trust.RANKED_TIERS) for s in subs])
+    flags = duplicates.duplicate_flags([(s.folder, s.data, s.tier in trust.RANKED_TIERS) for s in subs])
     subs = [dataclasses.replace(s, flags=tuple(flags.get(s.folder, ()))) for s in subs]
     return subs, notes
 

@@ -24,7 +24,7 @@ For every entry (one submission on one board):
 
 Every bootstrap uses the fixed seed :data:`BOOTSTRAP_SEED`, so a rebuild gives the same
 numbers bit for bit. Tiers: :func:`assign_tier`.
-Every entry carries ``flags`` (e.g. duplicates, :func:`.trust.duplicate_flags`).
+Every entry carries ``flags`` (e.g. duplicates, :func:`.duplicates.duplicate_flags`).
 """
 
 from __future__ import annotations
@@ -37,6 +37,7 @@ from typing import Any
 import numpy as np
 
 from swarm_bench import stats
+from swarm_bench.core import numbers
 from swarm_bench.leaderboard import trust
 from swarm_bench.leaderboard.board import Board
 from swarm_bench.leaderboard.bounds import return_problem
@@ -126,9 +127,11 @@ def _text(obj: Any, *keys: str) -> str:
 
 
 def _number(v: Any) -> float | int | None:
-    if isinstance(v, bool) or not isinstance(v, int | float) or not math.isfinite(v):
-        return None
-    return v
+    """``v`` when it passes the numeric gate (:mod:`swarm_bench.core.numbers`), else None.
+
+    ``math.isfinite(10**400)`` raises ``OverflowError``: the gate compares exactly instead.
+    """
+    return None if numbers.problem(v) is not None else v
 
 
 def score_submission(board: Board, sub: SubmissionInput, n_boot: int = N_BOOT,

@@ -11,8 +11,8 @@ maintainers' ``verify`` wrote. Checking a pin needs no secret, so any public reb
 (CI, a fork) reproduces the published tiers exactly.
 
 :func:`check_pin` is shared by ``validate`` (its findings are problems) and ``build``
-(they become notes and the entry is demoted to ``reported``); :func:`duplicate_flags`
-finds entries that copy another entry's parameters or returns.
+(they become notes and the entry is demoted to ``reported``); entries that copy another
+entry's parameters or returns are found by :mod:`.duplicates`.
 """
 
 from __future__ import annotations
@@ -20,8 +20,6 @@ from __future__ import annotations
 import dataclasses
 import hashlib
 import json
-from collections.abc import Mapping, Sequence
-from typing import Any
 
 from swarm_bench.leaderboard.board import Board
 
@@ -99,58 +97,3 @@ def _says_verified(verification_bytes: bytes, submission_sha: str) -> bool:
         return False
     return (isinstance(rec, dict) and rec.get("format") == VERIFICATION_FORMAT
             and rec.get("status") == "verified" and rec.get("submission_sha256") == submission_sha)
-
-
-# --- duplicates -------------------------------------------------------------------------
-
-
-def _fingerprints(data: Mapping[str, Any]) -> tuple[dict[str, str], dict[str, str]]:
-    """``({params sha256: "task seed k"}, {returns digest: "task seed k"})`` of a submission."""
-    params: dict[str, str] = {}
-    returns: dict[str, str] = {}
-    results = data.get("results")
-    if not isinstance(results, Mapping):
-        return params, returns
-    for task, res in sorted(results.items()):
-        seeds = res.get("seeds") if isinstance(res, Mapping) else None
-        if not isinstance(seeds, Mapping):
-            continue
-        for k, entry in sorted(seeds.items()):
-            if not isinstance(entry, Mapping):
-                continue
-            label = f"{task} seed {k}"
-            ref = entry.get("params")
-            if isinstance(ref, Mapping) and isinstance(ref.get("sha256"), str):
-                params.setdefault(ref["sha256"], label)
-            rets = entry.get("returns")
-            if isinstance(rets, list) and rets:
-                # repr of floats is exact, so equal digests mean equal returns lists.
-                returns.setdefault(sha256_hex(repr(rets).encode()), label)
-    return params, returns
-
-
-def duplicate_flags(entries: Sequence[tuple[str, Mapping[str, Any], bool]]) -> dict[str, list[str]]:
-    """Flags of entries that copy another entry's parameters or returns.
-
-    ``entries``: ``(folder, parsed submission.json, pinned)``. Pinned entries count as the
-    originals, then folders in name (= date) order; a later entry that ships a parameter
-    file (by sha256) or a seed's returns list equal to an earlier entry's gets a flag
-    naming that entry and the task/seed. Returns ``{folder: [flag, ...]}`` (only flagged
-    folders).
-    """
-    seen_params: dict[str, tuple[str, str]] = {}
-    seen_returns: dict[str, tuple[str, str]] = {}
-    out: dict[str, list[str]] = {}
-    for folder, data, _ in sorted(entries, key=lambda e: (not e[2], e[0])):
-        params, returns = _fingerprints(data)
-        flags = []
-        for what, mine, seen in (("parameters", params, seen_params), ("returns", returns, seen_returns)):
-            hit = next(((d, label) for d, label in mine.items() if d in seen and seen[d][0] != folder), None)
-            if hit is not None:
-                other, other_label = seen[hit[0]]
-                flags.append(f"duplicate: {hit[1]} has the same {what} as {other} ({other_label})")
-            for d, label in mine.items():
-                seen.setdefault(d, (folder, label))
-        if flags:
-            out[folder] = flags
-    return out

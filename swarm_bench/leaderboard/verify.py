@@ -223,14 +223,21 @@ def verify_submission(path: str | os.PathLike, board=None, secret: str | None = 
 
     import swarm_bench
     from swarm_bench.baselines.run import device_description
+    from swarm_bench.core.bounded import UnsafeFile
     from swarm_bench.core.io import atomic_write_json
     from swarm_bench.leaderboard.board import load_board
-    from swarm_bench.leaderboard.validate import Problems, parse_json_strict, validate_submission
+    from swarm_bench.leaderboard.files import read_file
+    from swarm_bench.leaderboard.jsonparse import parse_json_strict
+    from swarm_bench.leaderboard.problems import Problems
+    from swarm_bench.leaderboard.validate import validate_submission
 
     root = Path(path)
-    raw = (root / "submission.json").read_bytes() if (root / "submission.json").is_file() else None
-    if raw is None:
-        raise ValueError(f"{root} has no submission.json; give a submission folder")
+    try:  # the bounded reader: no symlink, no FIFO, at most MAX_SUBMISSION_BYTES (was read_bytes())
+        raw = read_file(root, "submission.json")
+    except UnsafeFile as exc:
+        if exc.kind == "missing":
+            raise ValueError(f"{root} has no submission.json; give a submission folder") from None
+        raise ValueError(f"{exc}; run 'swarm-bench leaderboard validate {root}'") from None
     ok, sub = parse_json_strict(raw, "submission.json", Problems())
     if not ok or not isinstance(sub, dict):
         raise ValueError(f"{root}/submission.json is not valid JSON; run 'swarm-bench leaderboard validate'")

@@ -1,0 +1,149 @@
+"""Strict JSON for submitted files: UTF-8, bounded depth, no duplicate keys, every number gated.
+
+:func:`parse_json_strict` (``validate``, ``verify``) reports every defect as a problem and
+goes on; :func:`parse_json_bytes` (``build``) refuses the file with the first one. Both are
+the same parse: the text's depth and key count are bounded first (:mod:`.jsonlimits`),
+then ``json`` reads it with duplicate keys remembered and ``NaN``/``Infinity`` literals
+kept as markers, and every number goes through the numeric gate
+(:func:`swarm_bench.core.numbers.problem`): a non-finite literal, a float that overflowed
+(``1e400``) or an integer beyond :data:`~swarm_bench.core.numbers.MAX_MAGNITUDE`
+(``10**400``, which crashed ``build``'s ``math.isfinite`` and ``validate``'s config check) is
+a problem at its JSON path and becomes NaN in the result, so no later check ever sees it.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+from typing import Any
+
+from swarm_bench.core import numbers
+from swarm_bench.leaderboard.jsonlimits import depth_problem
+from swarm_bench.leaderboard.problems import Problems
+from swarm_bench.leaderboard.problems import child as _child
+
+#: At most this many number problems (NaN, ...) are listed one by one; the rest are counted.
+MAX_LISTED_NUMBER_PROBLEMS = 50
+
+
+class _NonFinite:
+    """Stands in for a ``NaN``/``Infinity``/``-Infinity`` literal so parsing can go on."""
+
+    def __init__(self, literal: str) -> None:
+        self.literal = literal
+
+
+class _LongNumber:
+    """Stands in for a number literal of more than MAX_NUMBER_TEXT characters (never converted:
+    Python's ``int()`` of a long string is slow and refused past 4,300 digits)."""
+
+    def __init__(self, text: str) -> None:
+        self.literal = f"a number written with {len(text)} characters"
+
+
+def _parse_int(text: str) -> int | _LongNumber:
+    return _LongNumber(text) if len(text) > numbers.MAX_NUMBER_TEXT else int(text)
+
+
+def _parse_float(text: str) -> float | _LongNumber:
+    return _LongNumber(text) if len(text) > numbers.MAX_NUMBER_TEXT else float(text)
+
+
+class _Obj(dict):
+    """A parsed JSON object that remembers its duplicate keys."""
+
+    dups: list[str]
+
+
+def _pairs_hook(pairs: list[tuple[str, Any]]) -> _Obj:
+    obj = _Obj()
+    obj.dups = []
+    for k, v in pairs:
+        if k in obj:
+            obj.dups.append(k)
+        obj[k] = v
+    return obj
+
+
+
+def parse_json_strict(data: bytes, name: str, probs: Problems) -> tuple[bool, Any]:
+    """Parse ``data`` as UTF-8 JSON, adding problems for invalid JSON, duplicate keys and
+    non-finite numbers. Returns ``(ok, obj)``; ``obj`` has NaN in place of bad numbers."""
+    try:
+        text = data.decode("utf-8")
+    except UnicodeDecodeError as exc:
+        probs.add(name, f"not UTF-8 text ({exc})", f"save {name} as UTF-8 JSON")
+        return False, None
+    too_deep = depth_problem(text)
+    if too_deep is not None:  # checked on the text: parsing it could exhaust the stack or the time
+        probs.add(name, too_deep, f"flatten {name}: no legitimate entry nests more than a few levels or "
+                  "holds that many keys")
+        return False, None
+    try:
+        obj = json.loads(text, object_pairs_hook=_pairs_hook, parse_constant=_NonFinite,
+                         parse_int=_parse_int, parse_float=_parse_float)
+    except (json.JSONDecodeError, ValueError, RecursionError) as exc:
+        probs.add(name, f"not valid JSON ({exc})", f"fix the JSON syntax of {name} (check it with "
+                  "'python -m json.tool')")
+        return False, None
+    count = [0]
+
+    def number_problem(where: str, what: str) -> None:
+        count[0] += 1
+        if count[0] <= MAX_LISTED_NUMBER_PROBLEMS:
+            probs.add(where, what, "write finite numbers of ordinary size only; NaN, Infinity and magnitudes "
+                                   "beyond 1e300 are no result (a diverged run must be fixed, not submitted)")
+
+    def clean(x: Any, where: str) -> Any:
+        if isinstance(x, _NonFinite):
+            number_problem(where, f"non-finite number literal {x.literal}")
+            return math.nan
+        if isinstance(x, _LongNumber):
+            number_problem(where, f"{x.literal} is too long (at most {numbers.MAX_NUMBER_TEXT}): no result "
+                           "needs that many digits")
+            return math.nan
+        if isinstance(x, float) and not math.isfinite(x):
+            number_problem(where, f"number {x} is not finite (it overflows a double)")
+            return math.nan
+        if isinstance(x, int | float) and not isinstance(x, bool) and numbers.problem(x) is not None:
+            number_problem(where, f"number {numbers.problem(x)}")
+            return math.nan
+        if isinstance(x, _Obj):
+            for k in x.dups:
+                dup_count[0] += 1
+                if dup_count[0] <= MAX_LISTED_NUMBER_PROBLEMS:
+                    probs.add(_child(where, k[:80]),
+                              f"duplicate key {k[:80]!r} (JSON readers disagree on which value wins)",
+                              "keep exactly one entry for this key")
+            return {k: clean(v, _child(where, k)) for k, v in x.items()}
+        if isinstance(x, list):
+            return [clean(v, _child(where, i)) for i, v in enumerate(x)]
+        return x
+
+    dup_count = [0]
+    obj = clean(obj, "$")
+    if dup_count[0] > MAX_LISTED_NUMBER_PROBLEMS:
+        probs.add("$", f"... and {dup_count[0] - MAX_LISTED_NUMBER_PROBLEMS} more duplicate keys "
+                  "(not listed)",
+                  "keep exactly one entry for every key")
+    if count[0] > MAX_LISTED_NUMBER_PROBLEMS:
+        probs.add("$", f"... and {count[0] - MAX_LISTED_NUMBER_PROBLEMS} more numbers that are not finite "
+                  "or too large (not listed)",
+                  "write finite numbers only")
+    return True, obj
+
+
+def parse_json_bytes(data: bytes, where: str) -> Any:
+    """:func:`parse_json_strict`, refusing the file at its first problem: ``ValueError`` naming ``where``.
+
+    What ``build`` reads a submission with (validated folders parse without a problem).
+    """
+    probs = Problems()
+    ok, obj = parse_json_strict(data, where, probs)
+    if probs or not ok:
+        first = probs[0].problem if probs else "unreadable"
+        at = f" at {probs[0].where}" if probs and probs[0].where not in (where, "$") else ""
+        more = f" and {len(probs) - 1 + probs.dropped} more problem(s)" if len(probs) > 1 else ""
+        raise ValueError(f"{where} is not valid JSON ({first}{at}{more}); fix the file (check it with "
+                         "'swarm-bench leaderboard validate')")
+    return obj
