@@ -21,6 +21,10 @@ from swarm_bench.baselines.train import Setup, make_setup
 from swarm_bench.registry import TaskSpec, make_resolved, resolve, resolved_config
 
 
+#: Most seeds of one run: they train in one vmapped program, and each is a row of every array.
+MAX_SEEDS = 1024
+
+
 @dataclasses.dataclass(frozen=True)
 class ResolvedTask:
     """A task id resolved once: its ``spec``, the typed ``overrides`` (``{"n_cats": 3}``, as
@@ -65,7 +69,7 @@ def split_overrides(task: str | TaskSpec, items: dict[str, Any], algo: str) -> t
     ``ValueError`` listing both sets of valid keys when a key belongs to neither, or asking
     for a prefix when it belongs to both.
     """
-    from swarm_bench.core.config import valid_keys_message
+    from swarm_bench.core.config import did_you_mean, valid_keys_message
 
     spec = task if isinstance(task, TaskSpec) else resolve(task)
     task_cls = type(spec.env_class().default_config())
@@ -92,7 +96,7 @@ def split_overrides(task: str | TaskSpec, items: dict[str, Any], algo: str) -> t
             # params and the algorithm's own TOML defaults, not the config classes'.
             raise ValueError(
                 f"unknown override {key!r}: neither a parameter of task {spec.task_id} nor of algorithm "
-                f"{algo}.\nTask keys:\n{valid_keys_message(resolved_config(spec, {}))}\n"
+                f"{algo}.{did_you_mean(key, sorted(task_keys | algo_keys))}\nTask keys:\n{valid_keys_message(resolved_config(spec, {}))}\n"
                 f"Algorithm keys:\n{valid_keys_message(algo_config(algo))}"
             )
     return task_ov, algo_ov
@@ -108,13 +112,17 @@ def new_run(task: str | ResolvedTask, task_overrides: dict[str, Any] | None, alg
     overrides (``ValueError`` naming the key), builds the (belief-wrapped where the
     algorithm needs it) task and the training :class:`Setup` for ``total_steps`` env
     steps per seed, optionally spread over ``placement`` (:func:`.train.with_placement`);
-    ``eval_every`` defaults to about 10 evaluations.
+    ``eval_every`` defaults to about 10 evaluations. A run that cannot fit the device's
+    memory is refused here (:func:`.memory.check_run_fits`), before anything is allocated.
     """
     from swarm_bench.baselines.config import ALGORITHMS, algo_config, task_defaults
     from swarm_bench.baselines.driver import default_eval_every
     from swarm_bench.baselines.train import with_placement
 
     check_algo(algo)
+    if not 1 <= len(seeds) <= MAX_SEEDS:
+        raise ValueError(f"a run trains 1 to {MAX_SEEDS} seeds at once, got {len(seeds)}; split the seeds "
+                         "over several runs")
     if not isinstance(task, ResolvedTask):
         task = resolve_task(task, task_overrides)
     elif task_overrides:
@@ -125,6 +133,9 @@ def new_run(task: str | ResolvedTask, task_overrides: dict[str, Any] | None, alg
     setup = make_setup(env, algo, cfg, total_steps)
     if placement is not None:
         setup = with_placement(setup, placement)
+    from swarm_bench.baselines.memory import check_run_fits
+
+    check_run_fits(setup, len(seeds))  # before anything is allocated or compiled
     eval_every = eval_every or default_eval_every(total_steps)
     run_cfg = make_run_config(task, algo, cfg, seeds, total_steps, eval_every, eval_episodes, belief, setup)
     return run_cfg, env, setup

@@ -383,7 +383,10 @@ def drive(run_dir: Path, run_cfg: dict[str, Any], env, setup: Setup, state: Any,
             team = np.array([np.mean(res[s]["team_return"]) for s in seeds])
             # Python floats, rounded: float32 values print as -37.099998474121094 otherwise.
             per_seed = [round(float(v), 2) for v in team]
-            msg = f"eval @ {step} steps: team_return {team.mean():.2f} (seeds {per_seed})"
+            # A line stays short at any seed count: each seed's value up to 8 seeds, else the range.
+            each = (f"seeds {per_seed}" if len(per_seed) <= 8 else
+                    f"{len(per_seed)} seeds, from {min(per_seed)} to {max(per_seed)}")
+            msg = f"eval @ {step} steps: team_return {team.mean():.2f} ({each})"
             if "catch_rate" in res[seeds[0]]:
                 msg += f", catch_rate {np.mean([np.mean(res[s]['catch_rate']) for s in seeds]):.3f}"
             bar.write(msg) if progress else log(msg)

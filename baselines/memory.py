@@ -1,7 +1,12 @@
-"""What fits in device memory: the largest training batch, found by halving ``num_envs``.
+"""What fits in device memory: an estimate made before anything is allocated, and the largest
+training batch, found by halving ``num_envs`` after a run died of ``RESOURCE_EXHAUSTED``.
 
-Used after a run died of ``RESOURCE_EXHAUSTED``, so the error can name a setting that
-works instead of only saying that this one did not.
+:func:`check_run_fits` refuses a run whose parameters, rollout buffer and minibatch work
+cannot fit the device (``hidden_size=65536 hidden_layers=16``, ``num_envs=1048576
+num_steps=100000``) in one line, before compiling and before its run directory exists.
+The estimate counts only arrays the run must hold, so it is a lower bound: a run it lets
+through may still run out of memory (then :func:`out_of_memory_line` names a setting that
+fits), but a run it refuses could never have fitted.
 """
 
 from __future__ import annotations
@@ -9,7 +14,67 @@ from __future__ import annotations
 import dataclasses
 from typing import Any
 
-from swarm_bench.core.device_memory import is_out_of_memory
+from swarm_bench.core.device_memory import device_memory_bytes, format_bytes, is_out_of_memory
+
+#: Bytes per number: every training array is float32 or int32.
+_WORD = 4
+
+
+def estimate_run_bytes(setup: Any, num_seeds: int) -> dict[str, int]:
+    """Lower-bound bytes of a training run's device arrays, by part (no allocation, no compile).
+
+    ``setup`` is the run's :class:`~.train.Setup`. Returns ``{"parameters", "rollout",
+    "batch", "total"}``: ``parameters`` counts the parameters three times per seed (weights and
+    Adam's two moments, from ``jax.eval_shape`` of the initialiser), ``rollout`` the
+    ``num_steps x num_envs`` transitions (observations, global state, actions, log-probs,
+    values, rewards, flags), ``batch`` the flattened batch, its shuffled copy and the
+    advantages (twice the rollout) plus one minibatch's hidden activations for actor and
+    critic, forward and backward. ``total`` is their sum over ``num_seeds`` seeds.
+    """
+    import math
+
+    import jax
+
+    cfg, pol = setup.cfg, setup.policy
+    shapes = jax.eval_shape(pol.init, jax.random.key(0))
+    n_params = sum(math.prod(x.shape) for x in jax.tree.leaves(shapes))
+    agents, streams = pol.num_agents, pol.n_streams
+    act = 1 if pol.discrete else pol.act_dim
+    # One env's transition: obs, global state, action, log-prob/value/reward/final value per
+    # stream, and the episode's return and length (the one-byte flags are left out: a lower bound).
+    per_env_step = agents * pol.obs_dim + pol.global_state_size + agents * act + 4 * streams + 2
+    rollout = cfg.num_steps * cfg.num_envs * per_env_step * _WORD
+    minibatch_rows = cfg.num_steps * cfg.num_envs // max(cfg.num_minibatches, 1) * agents
+    activations = minibatch_rows * cfg.hidden_size * cfg.hidden_layers * 2 * 2 * _WORD  # 2 nets, fwd+bwd
+    parts = {"parameters": 3 * n_params * _WORD, "rollout": rollout, "batch": 2 * rollout + activations}
+    return {**{k: v * num_seeds for k, v in parts.items()}, "total": sum(parts.values()) * num_seeds}
+
+
+def check_run_fits(setup: Any, num_seeds: int) -> None:
+    """``ValueError`` (one line: what the run needs, part by part, what the device holds, and
+    the keys that shrink it) when :func:`estimate_run_bytes` exceeds the device's memory.
+
+    A run spread over several accelerators (``setup.placement``) has their memory together;
+    CPU devices share the host's memory."""
+    import jax
+
+    need = estimate_run_bytes(setup, num_seeds)
+    have, what = device_memory_bytes()
+    if have is None:
+        return
+    devices = getattr(setup.placement, "num_devices", 1) or 1
+    if jax.default_backend() != "cpu":
+        have, what = have * devices, (what if devices == 1 else f"{devices} x {what}")
+    if need["total"] <= have:
+        return
+    cfg = setup.cfg
+    raise ValueError(
+        f"this run needs at least {format_bytes(need['total'])} of memory but the {what} holds "
+        f"{format_bytes(have)}: parameters and optimiser state {format_bytes(need['parameters'])} "
+        f"(hidden_size={cfg.hidden_size} hidden_layers={cfg.hidden_layers}), rollout buffer "
+        f"{format_bytes(need['rollout'])} (num_envs={cfg.num_envs} x num_steps={cfg.num_steps}), batch "
+        f"{format_bytes(need['batch'])}, for {num_seeds} seed(s); make these smaller (or train fewer "
+        "--seeds at once)")
 
 
 def out_of_memory_line(run_dir: Any, run_cfg: dict[str, Any] | None = None) -> str:

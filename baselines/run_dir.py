@@ -95,6 +95,18 @@ def make_run_config(task: Any, algo: str, cfg: Any, seeds: list[int], total_step
     }
 
 
+def seeds_text(seeds: list[int], limit: int = 80) -> str:
+    """A run's seeds for a message, at most ``limit`` characters: ``[0, 1, 2]``, or
+    ``0..99999 (100000 seeds)`` for a range, or the first and last few with the count."""
+    text = repr([int(s) for s in seeds[: limit // 2 + 1]]) if len(seeds) <= limit // 2 else None
+    if text is not None and len(text) <= limit:
+        return text
+    if list(seeds) == list(range(seeds[0], seeds[0] + len(seeds))):
+        return f"{seeds[0]}..{seeds[-1]} ({len(seeds)} seeds)"
+    head = ", ".join(str(int(s)) for s in seeds[:3])
+    return f"[{head}, ..., {int(seeds[-1])}] ({len(seeds)} seeds)"[:limit]
+
+
 def read_run_config(run_dir: str | os.PathLike) -> dict[str, Any]:
     """Parse ``run_dir/config.json``; ``ValueError`` when missing or malformed."""
     path = Path(run_dir) / "config.json"

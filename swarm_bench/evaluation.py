@@ -61,6 +61,12 @@ ENV_NAME = "swarm-bench"
 EXTRA_KEYS = ("summary", "metadata")
 #: Largest evaluation key set index (keys derive from it as 31-bit data).
 MAX_EVAL_SEED = 2**31 - 1
+#: Upper bounds of the evaluation settings: each sizes an array (``--n-boot`` the bootstrap
+#: replicates, ``--episodes`` the vmapped episodes, ``--seeds`` the scripted key sets), so a
+#: typo's extra zeros is a one-line refusal, not gigabytes of memory.
+MAX_N_BOOT = 100_000
+MAX_EPISODES = 1_000_000
+MAX_KEY_SETS = 1_000
 
 METRIC_DOCS = {
     "team_return": "undiscounted episode return summed over all agents (cats)",
@@ -348,10 +354,11 @@ def check_eval_settings(episodes: int, eval_seed: int = 0, gamma: float = 0.99, 
     ``key_sets`` evaluation key sets ``eval_seed .. eval_seed + key_sets - 1`` are used
     (a scripted policy's stand-ins for training seeds; 1 for a run directory).
     """
-    if episodes < 1:
-        raise ValueError(f"--episodes must be >= 1, got {episodes}")
-    if n_boot < 1:
-        raise ValueError(f"--n-boot must be >= 1, got {n_boot}")
+    for flag, value, hi in (("--episodes", episodes, MAX_EPISODES), ("--n-boot", n_boot, MAX_N_BOOT),
+                            ("--seeds", key_sets, MAX_KEY_SETS)):
+        if not 1 <= value <= hi:
+            got = str(value) if len(str(value)) <= 20 else f"a number of {len(str(value))} digits"
+            raise ValueError(f"{flag} must be in [1, {hi:,}], got {got}")
     if batch_size is not None and batch_size < 1:
         raise ValueError(f"--batch-size must be >= 1, got {batch_size}")
     if not 0.0 <= gamma <= 1.0:

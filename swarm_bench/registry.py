@@ -28,7 +28,7 @@ import warnings
 from functools import lru_cache
 from typing import Any
 
-from swarm_bench.core.config import apply_overrides
+from swarm_bench.core.config import apply_overrides, did_you_mean
 from swarm_bench.resources import tasks_dir
 
 _ID_RE = re.compile(r"^(?P<name>[a-z0-9][a-z0-9-]*?)(?:-v(?P<version>\d+))?$")
@@ -193,8 +193,9 @@ def resolve(task_id: str) -> TaskSpec:
     if broken is not None:
         raise ValueError(f"task {task_id!r} cannot be made: {broken}")
     names = sorted({s.name for s in specs.values()})
+    hint = did_you_mean(task_id, [*names, *task_ids()])
     raise ValueError(
-        f"unknown task {task_id!r}. Registered tasks: {', '.join(task_ids())} "
+        f"unknown task {task_id!r}.{hint} Registered tasks: {', '.join(task_ids())} "
         f"(or a family name for its latest version: {', '.join(names)})"
     )
 

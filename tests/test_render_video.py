@@ -161,7 +161,7 @@ def test_load_policy_is_a_callable_policy_matching_the_evaluation_act_fn(trained
 
 def test_render_command_on_a_run_directory(trained, tmp_path):
     out = tmp_path / "trained.png"
-    assert cli.main(["render", str(trained), "--size", "64", "--out", str(out)]) == 0
+    assert cli.main(["render", str(trained), "--out", str(out)]) == 0  # a still: no --size (refused)
     assert out.stat().st_size > 0
 
 

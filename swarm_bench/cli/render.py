@@ -20,6 +20,12 @@ import argparse
 import os
 
 _POLICIES = ("trained", "random", "greedy")
+#: Caps of the options that size the work: a typo's extra zeros is a one-line refusal, not
+#: minutes of rollout and gigabytes of frames. ``--max-steps`` is capped by the task itself.
+MAX_EPISODES = 100
+MAX_FRAMES = 20_000
+MAX_SIZE = 2048
+DEFAULT_SIZE = 480
 
 
 def add_arguments(p: argparse.ArgumentParser) -> None:
@@ -33,16 +39,20 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
                         "grid with one legend; no belief panel)")
     p.add_argument("--policy", default=None, choices=_POLICIES,
                    help="trained (default for RUN_DIR), greedy (default for TASK) or random")
-    p.add_argument("--episodes", type=int, default=1, help="episodes, one after another (default 1)")
+    p.add_argument("--episodes", type=int, default=1,
+                   help=f"episodes, one after another (default 1, at most {MAX_EPISODES})")
     p.add_argument("--agent", type=int, default=None,
                    help="draw this agent's belief beside the truth (belief runs or --belief)")
     p.add_argument("--belief", action="store_true", help="TASK only: wrap the task with beliefs")
     p.add_argument("--run-seed", type=int, default=None,
                    help="RUN_DIR: which training seed acts (default: first)")
     p.add_argument("--seed", type=int, default=0, help="seed of the episodes' initial states (default 0)")
-    p.add_argument("--size", type=int, default=480, help="board side in pixels (default 480)")
+    p.add_argument("--size", type=int, default=None,
+                   help=f"videos: board side in pixels (default {DEFAULT_SIZE}, at most {MAX_SIZE}); stills "
+                        "are drawn at the paper's figure size")
     p.add_argument("--fps", type=float, default=10.0, help="frames per second (default 10)")
-    p.add_argument("--max-steps", type=int, default=None, help="cut each episode after this many steps")
+    p.add_argument("--max-steps", type=int, default=None,
+                   help="cut each episode after this many steps (at most the task's own max_steps)")
 
 
 def _policy_for(args: argparse.Namespace):
@@ -70,6 +80,20 @@ def _policy_for(args: argparse.Namespace):
     return env, make_policy(args.policy or "greedy", env), None
 
 
+def _check_length(args: argparse.Namespace, env, still: bool) -> None:
+    """``ValueError`` when ``--max-steps`` passes the task's own episode limit, or a video's
+    frames (``--episodes`` x steps) pass :data:`MAX_FRAMES`."""
+    limit = int(getattr(env, "cfg", env).max_steps)
+    if args.max_steps is not None and args.max_steps > limit:
+        got = str(args.max_steps) if len(str(args.max_steps)) <= 20 else "more"
+        raise ValueError(f"--max-steps {got} is past {env.task_id}'s own episode limit (max_steps {limit}); "
+                         f"give at most {limit}, or leave it out")
+    frames = args.episodes * (args.max_steps or limit)
+    if not still and frames > MAX_FRAMES:
+        raise ValueError(f"--episodes {args.episodes} x {args.max_steps or limit} steps is up to {frames:,} "
+                         f"frames; a video holds at most {MAX_FRAMES:,}: give fewer --episodes or --max-steps")
+
+
 def run(args: argparse.Namespace) -> int:
     """Write the requested video and print what was written."""
     from swarm_bench.rendering.deps import MissingRenderDependency, check_output
@@ -85,16 +109,21 @@ def run(args: argparse.Namespace) -> int:
         raise ValueError(f"--belief draws a belief panel beside the truth, which stills "
                          f"({', '.join(STILL_FORMATS)}) do not have; write {stem}.gif or .mp4 for beliefs")
 
-    for flag, value, low in (("--episodes", args.episodes, 1), ("--size", args.size, 32),
-                             ("--max-steps", args.max_steps, 1)):
-        if value is not None and value < low:
-            raise ValueError(f"{flag} must be >= {low}, got {value}")
+    if ext in STILL_FORMATS and args.size is not None:
+        raise ValueError(f"--size sets a video's board side; stills ({', '.join(STILL_FORMATS)}) are drawn at "
+                         "the paper's figure size: drop --size, or write a .mp4 or .gif")
+    for flag, value, low, high in (("--episodes", args.episodes, 1, MAX_EPISODES),
+                                   ("--size", args.size, 32, MAX_SIZE), ("--max-steps", args.max_steps, 1, None)):
+        if value is not None and (value < low or (high is not None and value > high)):
+            got = str(value) if len(str(value)) <= 20 else f"a number of {len(str(value))} digits"
+            raise ValueError(f"{flag} must be " + (f"in [{low}, {high}]" if high else f">= {low}") + f", got {got}")
     from swarm_bench.rendering.episodes import render_episodes
 
     env, act_fn, params = _policy_for(args)
+    _check_length(args, env, still=ext in STILL_FORMATS)  # before any rollout
     try:
         info = render_episodes(env, act_fn, params, args.out, args.episodes, args.seed, args.agent,
-                               args.size, args.fps, args.max_steps)
+                               args.size or DEFAULT_SIZE, args.fps, args.max_steps)
     except (MissingRenderDependency, NoGLBackend) as exc:  # environment problems: one line, the fix
         raise ValueError(str(exc)) from None
     print(f"wrote {args.out}: {info['frames']} frames of {env.task_id} (episode lengths {info['lengths']}); "

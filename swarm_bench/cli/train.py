@@ -76,8 +76,11 @@ def _check_args(args: argparse.Namespace) -> None:
         return
     if args.task is None:
         raise ValueError("give a TASK (see 'swarm-bench list') or --resume DIR")
-    if args.seeds < 1:
-        raise ValueError(f"--seeds must be >= 1, got {args.seeds}")
+    from swarm_bench.baselines.create_run import MAX_SEEDS
+
+    if not 1 <= args.seeds <= MAX_SEEDS:
+        raise ValueError(f"--seeds must be in [1, {MAX_SEEDS}] (they train in one program), got "
+                         f"{_shown(args.seeds)}; split more seeds over several runs")
     if args.seed < 0:
         raise ValueError(f"--seed must be >= 0, got {args.seed}")
     if args.steps is not None and args.steps < 1:
@@ -158,8 +161,10 @@ def _train(args: argparse.Namespace, progress: bool, logger_names: list[str], op
         # Read by swarm_bench.cli.dispatch on Ctrl-C: checkpoints are atomic, so resuming is safe.
         args.interrupt_hint = (f"its last checkpoint (if one was written) is kept: continue with "
                                f"'swarm-bench train --resume {run_dir}'")
+        from swarm_bench.baselines.run_dir import seeds_text
+
         print(f"training {run_cfg['algo']} on {run_cfg['task_id']} (hash {run_cfg['task_config_hash']}), "
-              f"seeds {run_cfg['seeds']}, {setup.num_updates} updates x {setup.steps_per_update} steps, "
+              f"seeds {seeds_text(run_cfg['seeds'])}, {setup.num_updates} updates x {setup.steps_per_update} steps, "
               f"{run_cfg['device']} -> {run_dir}")
         start_run(run_dir, run_cfg, env, setup, progress=progress,
                   loggers=(lambda step: loggers_for(run_dir, run_cfg, step)) if logger_names else None)
@@ -182,3 +187,9 @@ def _logger_names(values: list[str] | None) -> list[str]:
     if bad:
         raise ValueError(f"unknown --logger {', '.join(map(repr, bad))}; choose from {', '.join(LOGGERS)}")
     return names
+
+
+def _shown(value: int) -> str:
+    """An integer option's value for a message: itself, or its size when longer than 20 digits."""
+    text = str(value)
+    return text if len(text) <= 20 else f"a number of {len(text)} digits"
