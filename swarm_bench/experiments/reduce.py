@@ -26,9 +26,10 @@ REDUCTIONS_FILE = "reductions.json"
 #: The format tag of ``reductions.json`` (bumped when its meaning changes).
 FORMAT = "swarm-bench-reductions-v1"
 #: Files of a run directory the report and the board read (everything but checkpoints and the
-#: per-episode training log, whose numbers are in ``reductions.json``).
+#: per-episode training log, whose numbers are in ``reductions.json``; the report redraws
+#: every curve, so the learning-curve PNG stays behind too).
 SLIM_FILES = ("config.json", "eval.json", "eval_history.jsonl", "timing.jsonl", "reference_returns.json",
-              "experiment_done.json", REDUCTIONS_FILE, "learning_curve.png")
+              "experiment_done.json", REDUCTIONS_FILE)
 
 
 def best_window_mean(returns: np.ndarray, window: int = PAPER_WINDOW) -> float:

@@ -9,7 +9,8 @@ flagship.sh, swarm-train.sh) does, on a fresh machine:
    ``--budget-s`` seconds; then stop it (SIGTERM to the group, SIGKILL 20 s later): finished
    runs are kept, a run cut mid-way resumes from its newest checkpoint next time;
 3. ``swarm-bench experiment report`` of what is finished;
-4. write into ``O``: ``state.tar.xz`` (the next state, at most 30 MB: finished runs slimmed
+4. write into ``O``: ``state.tar.xz.part0`` (``.part1``: the next state, at most 30 MB in
+   parts of at most 15 MB: finished runs slimmed
    to the files the report reads, :mod:`swarm_bench.experiments.reduce`, then interrupted
    runs, then the compilation cache, each kept whole or dropped), ``report.md``,
    ``summary.json`` (the report's numbers), ``figures.tar`` (the report's PNGs),
@@ -30,7 +31,7 @@ import time
 from pathlib import Path
 from typing import Any
 
-from swarm_bench.jobs.state import (STATE_NAME, check_outputs, find_state, pack_state, unpack_state)
+from swarm_bench.jobs.state import STATE_NAME, check_outputs, pack_state, state_parts, unpack_state
 
 #: The log that comes back is cut to its last this many bytes.
 LOG_TAIL = 8 * 2**20
@@ -121,12 +122,12 @@ def run_job(file: str, state: str | None, out: str, budget_s: float, jobs: str =
         with open(log_path, "a") as f:
             f.write(line + "\n")
 
-    archive = find_state(state)
-    if archive is None:
-        say(f"fresh start (no {STATE_NAME} in {state!r})")
+    parts = state_parts(state)
+    if not parts:
+        say(f"fresh start (no {STATE_NAME}.part0 in {state!r})")
     else:
-        n = unpack_state(archive, work_dir)
-        say(f"state: {n} files unpacked from {archive}")
+        n = unpack_state(parts, work_dir)
+        say(f"state: {n} files unpacked from {len(parts)} part(s) in {state}")
     cmd = [sys.executable, "-m", "swarm_bench.cli", "experiment", "run", file, "--out", str(exp),
            "--jobs", jobs, "--no-progress", "--cache-dir", str(work_dir / "jax-cache")]
     cmd += [f"--seeds={seeds}"] if seeds is not None else []
@@ -154,7 +155,7 @@ def run_job(file: str, state: str | None, out: str, budget_s: float, jobs: str =
     progress = _progress(file, exp, seeds, steps)
     report_rc = _report(exp, out_dir, say)
     groups = _relocate(state_groups(work_dir, exp), work_dir)
-    packed = pack_state(work_dir / "pack", groups, out_dir / STATE_NAME)
+    packed = pack_state(work_dir / "pack", groups, out_dir)
     dropped_runs = [g for g in packed["dropped"] if not g.startswith("cache ")]
     cache_kept = sum(g.startswith("cache ") for g in packed["kept"])
     say(f"state: {len(packed['kept'])} groups kept ({cache_kept} cache entries), "
@@ -167,7 +168,8 @@ def run_job(file: str, state: str | None, out: str, budget_s: float, jobs: str =
     left = progress["runs"] - progress["done"]
     say(f"done {progress['done']}/{progress['runs']} runs"
         + (f"; left: {left} ({progress['partial']} interrupted, resumable). Run the job again with "
-           f"{out_dir / STATE_NAME} in its state folder" if left else "; the grid is complete"))
+           f"{', '.join(packed['parts'])} of {out_dir} in its state folder" if left
+           else "; the grid is complete"))
     _copy_log(log_path, out_dir / "log.txt")
     probs = check_outputs(out_dir)
     if probs:
