@@ -193,8 +193,9 @@ def test_driver_runs_resumes_and_reports_a_two_cell_grid_on_cpu(tmp_path):
         assert rows[label]["train_max"]["iqm"] == pytest.approx(iqm(np.array(means)), abs=1e-9)
     assert "best mean over 500 consecutive training episodes:" in md
     claim = summary["claims"][0]["rows"]
-    assert len(claim) == 1 and 0.0 <= claim[0]["p"] <= 1.0 and claim[0]["verdict"] in (
-        "holds", "reversed", "not settled")
+    # 2 seeds a side: never a verdict, whatever the (meaningless) bootstrap interval says.
+    assert len(claim) == 1 and 0.0 <= claim[0]["p"] <= 1.0 and claim[0]["verdict"] == "not settled (2 seeds)"
+    assert "| not settled (2 seeds) |" in md
     assert "| more mice, more return | final |" in md
     for ext in ("png", "svg", "pdf"):  # the panel grid and the aggregates (test_figures reads them back)
         for what in ("curves", "aggregate"):
@@ -299,3 +300,20 @@ def test_the_papers_own_numbers_stand_beside_ours_in_the_report(tmp_path):
     bad = bad.replace("ippo = [1.0]", "mappo = [1.0, 2.0]")
     with pytest.raises(ValueError, match=r"paper_scores.catmouse-grid: unknown key 'mappo'"):
         load_plan(write(tmp_path, bad))
+
+
+@pytest.mark.parametrize("n_seeds", [2, 4, 5, 8])
+def test_a_claim_needs_five_seeds_a_side_for_a_verdict(n_seeds):
+    # experiments/quick.toml's claim (MAPPO beats IPPO) on scores that separate completely:
+    # with 5+ seeds that holds; with fewer it is "not settled (N seeds)", never a verdict.
+    from swarm_bench.experiments.report import MIN_VERDICT_SEEDS, claim_rows
+
+    plan = load_plan(ROOT / "experiments" / "quick.toml", seeds=n_seeds)
+    (claim,) = plan.claims
+    rng = np.random.default_rng(n_seeds)
+    scores = {(c.run_id, claim.metric): rng.uniform(0, 1, n_seeds) + (10.0 if c.algo == "mappo" else 0.0)
+              for c in plan.cells}
+    rows = claim_rows(plan, claim, scores)
+    assert rows and all(r["p"] == 1.0 for r in rows)
+    want = "holds" if n_seeds >= MIN_VERDICT_SEEDS == 5 else f"not settled ({n_seeds} seeds)"
+    assert {r["verdict"] for r in rows} == {want}

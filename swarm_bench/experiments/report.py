@@ -16,7 +16,10 @@ stratified-bootstrap interval** (:func:`swarm_bench.stats.aggregate_iqm_ci`, one
 column), and each claim "X beats Y" the **probability of improvement** P(X > Y) with its
 95% interval (:func:`swarm_bench.stats.average_probability_of_improvement_ci`). A claim
 *holds* where the interval lies above 0.5, is *reversed* where it lies below 0.5, and is
-*not settled* otherwise. Writes ``DIR/report/report.md``, ``DIR/report/summary.json`` and,
+*not settled* otherwise; with fewer than :data:`MIN_VERDICT_SEEDS` seeds on either side it
+is *not settled (N seeds)* whatever the interval (a bootstrap over 2 seeds gives
+[0.00, 0.00]-wide intervals that say nothing). Writes ``DIR/report/report.md``,
+``DIR/report/summary.json`` and,
 per experiment, under ``DIR/report/figures/`` as PNG, SVG and PDF
 (:mod:`swarm_bench.experiments.figures`): ``<experiment>-curves`` (one panel per setting,
 one learning curve per algorithm, like the paper's Figures 4-8) and
@@ -43,6 +46,9 @@ SCORES = {"final": "final policy (evaluation)", "train_max": "the paper's metric
           "consecutive training episodes", "auc": "mean over all evaluations"}
 #: Bootstrap replicates of the table intervals and the claims (curves use fewer).
 N_BOOT = 10_000
+#: Fewest seeds per side for a claim verdict other than "not settled (N seeds)" (rliable's
+#: bootstrap over fewer seeds gives intervals too narrow to mean anything).
+MIN_VERDICT_SEEDS = 5
 _CURVE_BOOT = 1000
 
 
@@ -149,6 +155,9 @@ def claim_rows(plan: Plan, claim: Claim, scores: dict[tuple[str, str], np.ndarra
         if sx is not None and sy is not None:
             r = average_probability_of_improvement_ci(sx[:, None], sy[:, None], n_boot=N_BOOT, seed=0)
             verdict = "holds" if r["ci"][0] > 0.5 else "reversed" if r["ci"][1] < 0.5 else "not settled"
+            n_seeds = min(len(sx), len(sy))
+            if n_seeds < MIN_VERDICT_SEEDS:
+                verdict = f"not settled ({n_seeds} seeds)"
             row.update(p=r["p"], ci=r["ci"], verdict=verdict)
         rows.append(row)
     return rows
@@ -391,7 +400,8 @@ def write_report(out: str | Path, figures: bool = True) -> Path:
         md += ["## Claims", "",
                "P(X > Y): probability that a run of X scores above a run of Y [95% stratified-bootstrap "
                "interval]; *holds* when the interval lies above 0.5, *reversed* below, else "
-               "*not settled*.", "",
+               f"*not settled*; with fewer than {MIN_VERDICT_SEEDS} seeds a side, "
+               "*not settled (N seeds)*.", "",
                "| claim | metric | where | P(X > Y) | verdict |", "|---|---|---|---|---|"]
         for claim in plan.claims:
             rows = claim_rows(plan, claim, scores)
