@@ -210,3 +210,36 @@ def test_ctrl_c_on_the_mjx_task_exits_130_without_an_abort(tmp_path):
     assert proc.returncode == 130, err
     assert "pure virtual" not in err and "terminate called" not in err and "Traceback" not in err
     assert err.strip().splitlines() == [err.strip()] and "interrupted" in err, err
+
+
+def _signals_default() -> None:
+    """In the child before exec: SIGINT and SIGTERM back to their defaults (see :func:`_sigint_default`)."""
+    signal.signal(signal.SIGINT, signal.SIG_DFL)
+    signal.signal(signal.SIGTERM, signal.SIG_DFL)
+
+
+def test_sigterm_ends_training_like_ctrl_c_with_143(tmp_path):
+    """SIGTERM (kill, schedulers, containers) mid-training: exit 143 with the one line naming
+    --resume, through the same clean path as Ctrl-C (train's ``finally`` closes the loggers; the
+    CSV logger's file is whole) and the checkpoints kept. Was: rc -15, no message, unclosed
+    loggers."""
+    exe = os.path.join(os.path.dirname(sys.executable), "swarm-bench")
+    run_dir = tmp_path / "run"
+    env = {**os.environ, "JAX_PLATFORMS": "cpu", "PYTHONUNBUFFERED": "1"}
+    proc = subprocess.Popen([exe, "train", "catmouse-grid", *TINY, "--steps", "100000000", "--no-progress",
+                             "--eval-episodes", "0", "--logger", "csv", "--out", str(run_dir)],
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, env=env,
+                            preexec_fn=_signals_default)
+    for line in proc.stdout:
+        if "first chunk done" in line:  # training, past the compile
+            break
+    while not list_checkpoints(run_dir / "checkpoints"):
+        time.sleep(0.05)
+    proc.send_signal(signal.SIGTERM)
+    _, err = proc.communicate(timeout=300)
+    assert proc.returncode == 143, err
+    assert err.strip().splitlines() == [err.strip()] and "Traceback" not in err, err
+    assert "terminated (SIGTERM)" in err and f"swarm-bench train --resume {run_dir}" in err, err
+    csv = (run_dir / "scalars.csv").read_text()
+    assert csv.endswith("\n") and len(csv.splitlines()) >= 2, csv  # header and rows, flushed on close
+    assert list_checkpoints(run_dir / "checkpoints")

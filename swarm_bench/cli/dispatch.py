@@ -3,7 +3,7 @@
 A command's module (:data:`_COMMANDS`) is imported only when that command runs, so
 ``swarm-bench list`` starts fast. The errors a user can cause (a ``ValueError`` raised
 below, a refused file operation, running out of device memory) become one line on stderr
-and exit status 2.
+and exit status 2; Ctrl-C and SIGTERM one line naming how to go on, and 130 or 143.
 """
 
 from __future__ import annotations
@@ -112,60 +112,78 @@ def main(argv: list[str] | None = None) -> int:
             raise
         print(f"swarm-bench {args.command}: error: {out_of_memory_line(args)}", file=sys.stderr)
         return 2
-    except KeyboardInterrupt:
-        # Ctrl-C: every file we write is replaced atomically, so nothing is half-written;
-        # say so and how to go on instead of a page of traceback.
-        print(_interrupted_line(args), file=sys.stderr)
+    except KeyboardInterrupt as exc:
+        # Ctrl-C or SIGTERM: every file we write is replaced atomically, so nothing is
+        # half-written; say so and how to go on instead of a page of traceback.
+        code = _exit_code(exc)
+        print(_interrupted_line(args, exc), file=sys.stderr)
         if console and "jax" in sys.modules:
-            _exit_now(130)
-        return 130
+            _exit_now(code)
+        return code
 
 
-#: Seconds after Ctrl-C before the process ends anyway (see :func:`_arm_interrupt_watchdog`).
+#: Seconds after Ctrl-C or SIGTERM before the process ends anyway (see :func:`_arm_interrupt_watchdog`).
 INTERRUPT_GRACE_S = 10.0
 
 
-def _interrupted_line(args: argparse.Namespace) -> str:
+class Terminated(KeyboardInterrupt):
+    """SIGTERM (``kill``, schedulers, containers), raised where Ctrl-C's KeyboardInterrupt is, so the
+    same clean path runs (loggers closed, one line naming ``--resume``); the exit status is 143."""
+
+
+def _exit_code(exc: BaseException) -> int:
+    """128 + the signal number, as a shell reports a process ended by it: 143 for SIGTERM, 130 for SIGINT."""
+    return 143 if isinstance(exc, Terminated) else 130
+
+
+def _interrupted_line(args: argparse.Namespace, exc: BaseException | None = None) -> str:
     hint = getattr(args, "interrupt_hint", None)
-    return f"\nswarm-bench {args.command}: interrupted" + (f"; {hint}" if hint else "")
+    what = "terminated (SIGTERM)" if isinstance(exc, Terminated) else "interrupted"
+    return f"\nswarm-bench {args.command}: {what}" + (f"; {hint}" if hint else "")
 
 
 def _arm_interrupt_watchdog(args: argparse.Namespace) -> None:
-    """Ctrl-C always ends the console process: the first SIGINT raises KeyboardInterrupt as
-    usual (the clean path below closes loggers) and starts a timer that, if the process is
-    still alive :data:`INTERRUPT_GRACE_S` seconds later, prints the same line and exits 130.
-    Why: Python raises the interrupt in whatever bytecode the main thread runs next, and
-    when that is a finaliser (``__del__``, a weakref callback: JAX runs many while it
-    compiles) the exception is printed as "ignored" and training carried on (seen in CI: a
-    Ctrl-C during compilation, then minutes of training); such a dropped interrupt now ends
-    the process at once (``sys.unraisablehook``). A SIGINT ignored by the parent (a
-    background job) stays ignored."""
+    """Ctrl-C and SIGTERM always end the console process: the first SIGINT raises
+    KeyboardInterrupt as usual (SIGTERM raises :class:`Terminated`, a KeyboardInterrupt; the
+    clean path of :func:`main` closes loggers) and starts a timer that, if the process is
+    still alive :data:`INTERRUPT_GRACE_S` seconds later, prints the same line and exits 130
+    (143). A second signal of the same kind ends the process at once (its default action,
+    which needs no Python code to run). Why: Python raises the interrupt in whatever bytecode
+    the main thread runs next, and when that is a finaliser (``__del__``, a weakref callback:
+    JAX runs many while it compiles) the exception is printed as "ignored" and training
+    carried on (seen in CI: a Ctrl-C during compilation, then minutes of training); such a
+    dropped interrupt now ends the process at once (``sys.unraisablehook``). A signal ignored
+    by the parent stays ignored: a background job of a non-interactive shell inherits SIGINT
+    ignored, so there only SIGTERM (``kill``) reaches it."""
     import signal
     import threading
 
-    if signal.getsignal(signal.SIGINT) is not signal.default_int_handler:
-        return
     armed = []
 
-    def late() -> None:
-        print(_interrupted_line(args), file=sys.stderr)
-        _exit_now(130)
+    def late(exc: BaseException) -> None:
+        print(_interrupted_line(args, exc), file=sys.stderr)
+        _exit_now(_exit_code(exc))
 
-    def on_sigint(signum, frame):
+    def on_signal(signum, frame):
+        exc = Terminated() if signum == signal.SIGTERM else KeyboardInterrupt()
         if not armed:
-            armed.append(threading.Timer(INTERRUPT_GRACE_S, late))
+            armed.append(threading.Timer(INTERRUPT_GRACE_S, late, (exc,)))
             armed[0].daemon = True
             armed[0].start()
-        raise KeyboardInterrupt
+        signal.signal(signum, signal.SIG_DFL)  # the next one ends the process, whatever it is doing
+        raise exc
 
-    signal.signal(signal.SIGINT, on_sigint)
+    if signal.getsignal(signal.SIGINT) is signal.default_int_handler:
+        signal.signal(signal.SIGINT, on_signal)
+    if signal.getsignal(signal.SIGTERM) is signal.SIG_DFL:
+        signal.signal(signal.SIGTERM, on_signal)
     previous_hook = sys.unraisablehook
 
     def unraisable(info) -> None:
         # The interrupt surfaced in a finaliser, where Python prints and drops it: end now,
         # cleanly, instead of training on until the timer fires.
         if isinstance(info.exc_value, KeyboardInterrupt):
-            late()
+            late(info.exc_value)
         previous_hook(info)
 
     sys.unraisablehook = unraisable
