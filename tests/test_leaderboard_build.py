@@ -307,7 +307,9 @@ def test_inflated_claims_never_rank_above_pinned_entries(tmp_path):
     rows = list(csv.reader(io.StringIO((out / "leaderboard.csv").read_text())))
     assert (rows[1][0], rows[1][1]) == ("1", "20260101_base")
     assert {r[1]: (r[0], r[-1][:10]) for r in rows[2:]} == {
-        "20260102_honest": ("", ""), "20260103_claim": ("", ""), "20260104_copy": ("", "duplicate:")}
+        "20260102_honest": ("", ""), "20260103_claim": ("", "implausibl"), "20260104_copy": ("", "duplicate:")}
+    # 500.0 on every episode of every seed is no evaluation of random starts: flagged as such.
+    assert apart["20260103_claim"]["flags"][0].startswith("implausible: all 100 returns")
 
 
 def test_duplicates_by_params_and_by_returns(tmp_path):
@@ -321,12 +323,20 @@ def test_duplicates_by_params_and_by_returns(tmp_path):
     partial = F.submission("d", "D", F.seed_returns(0.7, 4))
     partial["results"][t0]["seeds"]["2"]["returns"] = list(obj["results"][t0]["seeds"]["4"]["returns"])
     flags = duplicates.duplicate_flags([("20260105_b", other, False), ("20260101_a", obj, False),
-                                   ("20260103_c", fresh, False), ("20260104_d", partial, False)])
-    assert flags == {
-        "20260105_b": [f"duplicate: {F.TASKS[1][0]} seed 0 has the same parameters as 20260101_a "
-                       f"({F.TASKS[1][0]} seed 3)"],
-        "20260104_d": [f"duplicate: {t0} seed 2 has the same returns as 20260101_a ({t0} seed 4)"]}
-    # A pinned entry is the original even when its folder sorts later.
+                                        ("20260103_c", fresh, False), ("20260104_d", partial, False)])
+    # Neither copy is pinned: which came first cannot be told from the files, so both are flagged.
+    t1 = F.TASKS[1][0]
+    assert set(flags) == {"20260105_b", "20260101_a", "20260104_d"}
+    assert flags["20260105_b"][0].startswith(f"duplicate: {t1} seed 0 has the same parameters as "
+                                             f"20260101_a ({t1} seed 3); neither is pinned")
+    assert flags["20260101_a"][0].startswith(f"duplicate: {t1} seed 3 has the same parameters as "
+                                             f"20260105_b ({t1} seed 0); neither is pinned")
+    assert any(f.startswith(f"duplicate: {t0} seed 2 has the same returns as 20260101_a ({t0} seed 4)")
+               for f in flags["20260104_d"])
+    # A pinned entry is the original even when its folder sorts later; a backdated copy is the copy.
+    flags = duplicates.duplicate_flags([("20000101_thief", obj, False), ("20260109_z", obj, True)])
+    assert set(flags) == {"20000101_thief"}
+    assert " as 20260109_z (" in flags["20000101_thief"][0] and "neither" not in flags["20000101_thief"][0]
     flags = duplicates.duplicate_flags([("20260101_a", obj, False), ("20260109_z", obj, True)])
     assert set(flags) == {"20260101_a"}
 

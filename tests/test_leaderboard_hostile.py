@@ -148,10 +148,10 @@ def test_mutated_submissions_never_crash(tmp_path):
 def test_returns_outside_the_task_range_are_problems(tmp_path, value):
     board = write_board(tmp_path)
     folder, sub = make_submission(tmp_path)
+    sub["results"]["catmouse-grid-v0"]["seeds"]["0"]["returns"][1] = "@RETURN@"
     write(folder, sub)
     raw = (folder / "submission.json").read_text()
-    first = json.dumps(sub["results"]["catmouse-grid-v0"]["seeds"]["0"]["returns"][1])
-    raw = raw.replace(first, value, 1)  # seed 0's second return (0.333...) of catmouse-grid
+    raw = raw.replace('"@RETURN@"', value, 1)  # seed 0's second return of catmouse-grid
     (folder / "submission.json").write_text(raw)
     probs = validate_submission(folder, board)
     # Numbers beyond what a double holds are stopped by the numeric gate while parsing

@@ -73,7 +73,8 @@ def make_submission(root: Path, n_seeds: int = 2, with_params: bool = True, name
     for t in TASKS:
         seeds = {}
         for k in range(n_seeds):
-            entry = {"returns": [float(k + i) / 3 for i in range(EPISODES)]}
+            # Grid tasks pay whole numbers (validate checks it); the continuous task fractions.
+            entry = {"returns": [float(k + i) / (1 if "grid" in t else 3) for i in range(EPISODES)]}
             if with_params:
                 rel = f"params/{t}/seed_{k}.safetensors"
                 sha = save_params(folder / rel, _params(k), {"task_id": t, "algo": "ippo", "seed": k})
@@ -613,8 +614,10 @@ def test_copies_of_another_entry_are_flagged(tmp_path, board):
             del e["params"]
     write(copy_dir, copied)
     reports = validate.validate_path(tmp_path / "subs", board)
-    assert reports[str(first)] == []
+    # Nothing pins either entry, and the folder dates are the submitters' own: both are flagged.
     assert_problem(reports[str(copy_dir)], "submission.json", "same returns as 20261214_my-method")
+    assert_problem(reports[str(first)], "submission.json", "same returns as 20261215_copy")
+    assert all("neither is pinned" in p.problem for p in reports[str(first)] + reports[str(copy_dir)])
 
 
 def test_params_files_carry_a_digest_checked_on_load(tmp_path, board):

@@ -73,6 +73,32 @@ def task_return_range(task_id: str, **overrides: Any) -> tuple[float, float]:
     return config_return_range(resolved_config(resolve(task_id), overrides))
 
 
+#: Config classes whose every reward term is a sum of per-step and per-event constants, with
+#: no shaping or distance terms: their team return is a sum of those constants.
+_LATTICE = {"CatMouseGridConfig": ("step_cost", "catch_reward"),
+            "LumberjacksConfig": ("step_reward", "tree_reward")}
+
+
+def config_return_step(cfg: Any) -> float | None:
+    """1.0 when every episode return of task config ``cfg`` is a whole number, else None.
+
+    True for the grid tasks at whole-number rewards (the defaults: -1 per step, 10 per catch
+    or tree): a return is then a sum of whole numbers, exact in float32 far beyond any
+    episode's length. Other tasks (continuous, shaped) pay fractions.
+    """
+    keys = _LATTICE.get(type(cfg).__name__)
+    if keys is None:
+        return None
+    return 1.0 if all(float(getattr(cfg, k)).is_integer() for k in keys) else None
+
+
+def task_return_step(task_id: str) -> float | None:
+    """:func:`config_return_step` of the installed task ``task_id`` at its defaults."""
+    from swarm_bench.registry import resolve, resolved_config
+
+    return config_return_step(resolved_config(resolve(task_id), {}))
+
+
 def within(x: float, lo: float, hi: float) -> bool:
     """``lo <= x <= hi`` up to the float32 slack (:data:`REL_SLACK`, :data:`ABS_SLACK`)."""
     slack = ABS_SLACK + REL_SLACK * (abs(lo) + abs(hi))

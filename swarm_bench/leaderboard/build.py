@@ -23,7 +23,7 @@ from pathlib import Path
 from swarm_bench.core.bounded import UnsafeFile
 from swarm_bench.core.io import atomic_write_bytes
 from swarm_bench.leaderboard import board as board_mod
-from swarm_bench.leaderboard import duplicates, files, plots, render, scoring, trust
+from swarm_bench.leaderboard import claims, duplicates, files, plots, render, scoring, trust
 from swarm_bench.leaderboard.board import DEFAULT_BOARD, SUBMISSION_DIR_RE, Board
 from swarm_bench.leaderboard.jsonparse import parse_json_bytes
 
@@ -91,9 +91,17 @@ def load_submissions(submissions_dir: str | os.PathLike, board: Board) -> tuple[
     if errors:
         raise ValueError(f"{len(errors)} submission folder(s) cannot be built (fix them, or check them "
                          "with 'swarm-bench leaderboard validate'):\n  " + "\n  ".join(errors))
-    flags = duplicates.duplicate_flags([(s.folder, s.data, s.tier in trust.RANKED_TIERS) for s in subs])
-    subs = [dataclasses.replace(s, flags=tuple(flags.get(s.folder, ()))) for s in subs]
+    flags = duplicates.duplicate_flags([(s.folder, s.data, s.tier in trust.RANKED_TIERS,
+                                         duplicates.tensor_digests(root / s.folder, s.data)) for s in subs])
+    subs = [dataclasses.replace(s, flags=tuple(flags.get(s.folder, ())) + _plausibility(board, s.data))
+            for s in subs]
     return subs, notes
+
+
+def _plausibility(board: Board, data: dict) -> tuple[str, ...]:
+    """:func:`.claims.plausibility_flags` of every board task of one submission."""
+    results = data.get("results") if isinstance(data.get("results"), dict) else {}
+    return tuple(f for t in board.tasks for f in claims.plausibility_flags(t.id, results.get(t.id), t.return_range))
 
 
 def build_outputs(board: Board, submissions: list[scoring.SubmissionInput]) -> dict[str, bytes]:

@@ -39,7 +39,6 @@ re-exported here.
 from __future__ import annotations
 
 import json
-import math
 import os
 import re
 import urllib.parse
@@ -54,7 +53,6 @@ from swarm_bench.leaderboard.board import (
     installed_config_hash,
     load_board,
 )
-from swarm_bench.leaderboard.bounds import return_problem
 from swarm_bench.leaderboard.files import (  # noqa: F401  (re-exported: the pre-split names)
     MAX_DIR_BYTES,
     MAX_PARAMS_BYTES,
@@ -80,8 +78,6 @@ from swarm_bench.leaderboard.schema_check import (  # noqa: F401
     check_schema,
 )
 
-#: Returns outside a task's range listed per seed.
-MAX_LISTED_RANGE_PROBLEMS = 5
 VERIFICATION_FORMAT = trust.VERIFICATION_FORMAT
 
 
@@ -190,6 +186,7 @@ def _check_against_board(sub: dict[str, Any], board: Board, root: Path, slug: st
         seeds = res.get("seeds")
         if not isinstance(seeds, dict) or not seeds:
             continue
+        _check_returns(task, seeds, _child(where, "seeds"), bt.return_range, probs)
         swhere = _child(where, "seeds")
         nums = sorted(int(k) for k in seeds if re.fullmatch(schema_mod.SEED_PATTERN, k))
         n = len(seeds)
@@ -211,8 +208,6 @@ def _check_against_board(sub: dict[str, Any], board: Board, root: Path, slug: st
                 probs.add(_child(ewhere, "returns"), f"{len(rets)} returns, the board's protocol needs "
                           f"exactly {proto.episodes_per_seed}", f"report the team_return of all "
                           f"{proto.episodes_per_seed} evaluation episodes of the final policy")
-            if isinstance(rets, list):
-                _check_return_range(rets, _child(ewhere, "returns"), task, bt.return_range, probs)
             if "params" in entry:
                 files.check_params_ref(root, entry["params"], _child(ewhere, "params"), task, int(k), algo,
                                        scan, referenced, probs)
@@ -221,23 +216,23 @@ def _check_against_board(sub: dict[str, Any], board: Board, root: Path, slug: st
                   "submit the same seeds 0..N-1 for every task")
 
 
-def _check_return_range(rets: list[Any], where: str, task: str, rng: tuple[float, float],
-                        probs: Problems) -> None:
-    """A problem for every return (the first few listed) that task ``task`` cannot pay (:mod:`.bounds`)."""
-    bad = []
-    for i, r in enumerate(rets):
-        if isinstance(r, bool) or not isinstance(r, int | float) or (isinstance(r, float) and math.isnan(r)):
-            continue  # not a number, or a non-finite one: reported already
-        why = return_problem(r, *rng)
-        if why is not None:
-            bad.append((i, why))
-    for i, why in bad[:MAX_LISTED_RANGE_PROBLEMS]:
-        probs.add(_child(where, i), f"return {why} (task {task})",
-                  "report the team_return values swarm-bench eval measured; no episode of this task can "
-                  "pay more or less")
-    if len(bad) > MAX_LISTED_RANGE_PROBLEMS:
-        probs.add(where, f"{len(bad) - MAX_LISTED_RANGE_PROBLEMS} more returns outside the task's range "
-                  f"[{rng[0]:g}, {rng[1]:g}]", "report the team_return values swarm-bench eval measured")
+def _check_returns(task: str, seeds: dict[str, Any], where: str, rng: tuple[float, float],
+                   probs: Problems) -> None:
+    """Problems for returns task ``task`` cannot produce (:func:`.claims.return_problems`)."""
+    from swarm_bench.leaderboard.claims import return_problems
+
+    step = _return_step(task)
+    for k, i, problem, fix in return_problems(task, seeds, rng, step):
+        at = where if k is None else _child(_child(where, k), "returns")
+        probs.add(at if i is None else _child(at, i), problem, fix)
+
+
+def _return_step(task: str) -> float | None:
+    """1.0 when the installed task ``task`` pays whole numbers only (None: fractions, or not installed)."""
+    from swarm_bench.leaderboard.bounds import task_return_step
+    from swarm_bench.registry import task_ids
+
+    return task_return_step(task) if task in task_ids() else None
 
 
 def _check_verification(obj: Any, probs: Problems) -> None:
