@@ -231,20 +231,29 @@ def test_comm_info_and_locality_view():
 
 
 def test_greedy_policy():
+    """The gathering reference: everyone walks to the uncut tree of least summed distance."""
     env = make(n_agents=3, n_trees=2, grid_size=6)
-    # Agent 0 stands on a tree: stays. Agent 1 sees the tree at (0,0) to its up-left
-    # (equal offsets -> vertical first: up). Agent 2 sees no tree: random move, never noop.
+    # Tree 0 at (0,0) is 0 + 2 + 10 = 12 moves from the agents, tree 1 at (3,3) 6 + 4 + 4 = 14:
+    # tree 0. Agent 0 stands on it (noop); agent 1 at (1,1) has equal offsets -> vertical
+    # first: up; agent 2 at (5,5): up as well.
     s = state_of([[0, 0], [1, 1], [5, 5]], [[0, 0], [3, 3]], [3, 3])
-    keys = jax.random.split(jax.random.key(5), 200)
+    keys = jax.random.split(jax.random.key(5), 4)
     a = np.asarray(jax.jit(jax.vmap(lambda k: env.env.greedy_actions(s, k)))(keys))
-    assert np.all(a[:, 0] == NOOP) and np.all(a[:, 1] == UP)
-    assert set(np.unique(a[:, 2])) == {DOWN, LEFT, UP, RIGHT}
-    # Nearest seen tree wins; ties -> lowest index. Cut trees are ignored.
-    env = make(n_agents=1, n_trees=3, grid_size=6)
-    s = state_of([[2, 2]], [[2, 3], [2, 1], [1, 2]], [1, 1, 1])
-    assert int(env.greedy_actions(s, jax.random.key(0))[0]) == RIGHT
-    s = s.replace(tree_cut=jnp.array([True, False, False]))
-    assert int(env.greedy_actions(s, jax.random.key(0))[0]) == LEFT
+    np.testing.assert_array_equal(a, np.tile([NOOP, UP, UP], (4, 1)))  # deterministic, key unused
+    # Cut trees are ignored: with tree 0 cut everyone heads for (3,3).
+    s = s.replace(tree_cut=jnp.array([True, False]))
+    np.testing.assert_array_equal(env.greedy_actions(s, jax.random.key(0)), [DOWN, DOWN, UP])
+    # Swarm rules pay only agents on the cell: one move away, an agent waits until every
+    # agent is at most one move away, then all step on together.
+    env = make(n_agents=2, n_trees=1, grid_size=6)
+    s = state_of([[2, 2], [2, 5]], [[2, 3]], [1])
+    np.testing.assert_array_equal(env.greedy_actions(s, jax.random.key(0)), [NOOP, LEFT])
+    s = state_of([[2, 2], [2, 4]], [[2, 3]], [1])
+    np.testing.assert_array_equal(env.greedy_actions(s, jax.random.key(0)), [RIGHT, LEFT])
+    # Paper-code rules pay everyone for every cut: nobody waits.
+    env = make(n_agents=2, n_trees=1, grid_size=6, rules="paper-code", max_steps=50)
+    s = state_of([[2, 2], [2, 5]], [[2, 3]], [1])
+    np.testing.assert_array_equal(env.greedy_actions(s, jax.random.key(0)), [RIGHT, LEFT])
 
 
 def test_same_key_same_trajectory_and_jit_vmap():

@@ -46,6 +46,7 @@ from swarm_bench.core.types import (
     total_reward,
     zero_after_end,
 )
+from swarm_bench.envs.grid import reference
 from swarm_bench.envs.grid.common import (
     KING_MOVES,
     cell_counts,
@@ -192,24 +193,14 @@ class CatMouseGrid(Env):
         )
 
     def greedy_actions(self, state: CatMouseGridState, key: jax.Array) -> jax.Array:
-        """Scripted greedy chase: step towards the nearest seen mouse, else move randomly.
+        """The scripted reference ``[n_cats]`` int32: intercept the mice where they will be.
 
-        Uses only what each cat observes (its window). Ties go to the lowest mouse index.
+        Each cat moves to the reachable cell with the most expected catches under the exact
+        mouse rule (reads the full state; :func:`swarm_bench.envs.grid.reference.catmouse_intercept`).
         """
-        seen = self._cat_sees_mouse(state)  # [n, m]
-        d = locality.pairwise_distance(state.cat_pos, state.mouse_pos, "chebyshev")
-        d = jnp.where(seen, d, jnp.inf)
-        target = jnp.argmin(d, axis=1)
-        delta = jnp.sign(state.mouse_pos[target] - state.cat_pos)  # [n, 2]
-        chase = jnp.argmax(jnp.all(self._moves[None] == delta[:, None, :], axis=-1), axis=-1)
-        rand = jax.random.randint(key, (self.cfg.n_cats,), 0, len(KING_MOVES))
-        return jnp.where(jnp.any(seen, axis=1), chase, rand).astype(jnp.int32)
+        return reference.catmouse_intercept(self.cfg, state.cat_pos, state.mouse_pos, state.caught, key)
 
     # ------------------------------------------------------------------ internals
-    def _cat_sees_mouse(self, state: CatMouseGridState) -> jax.Array:
-        return locality.observation_mask(state.cat_pos, state.mouse_pos, self.cfg.obs_radius,
-                                         "chebyshev", target_active=~state.caught)
-
     def _move_mice(self, key: jax.Array, state: CatMouseGridState) -> jax.Array:
         """New ``[n_mice, 2]`` positions by the evasion rule (caught mice stay put)."""
         cfg = self.cfg

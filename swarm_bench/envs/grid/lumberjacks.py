@@ -30,7 +30,7 @@ from flax import struct
 from gymnasium import spaces
 
 from swarm_bench.core.config import param
-from swarm_bench.core.locality import locality_info, observation_mask
+from swarm_bench.core.locality import locality_info
 from swarm_bench.core.types import (
     Env,
     LocalityView,
@@ -40,6 +40,7 @@ from swarm_bench.core.types import (
     total_reward,
     zero_after_end,
 )
+from swarm_bench.envs.grid import reference
 from swarm_bench.envs.grid.common import (
     CROSS_MOVES,
     cell_counts,
@@ -283,27 +284,10 @@ class LumberjacksGrid(Env):
                             target_value=state.tree_strength.astype(jnp.float32))
 
     def greedy_actions(self, state: LumberjacksState, key: jax.Array) -> jax.Array:
-        """Scripted policy: ``[n_agents]`` int32 actions from what each agent sees.
+        """The scripted reference ``[n_agents]`` int32: every agent walks to the same tree.
 
-        An agent standing on an uncut tree stays (waiting for helpers). Otherwise it walks
-        towards the nearest uncut tree inside its observation window (Manhattan distance,
-        i.e. moves needed; ties -> lowest tree index), along the axis with the larger
-        offset first (rows on ties). Agents that see no tree take a uniformly random move
-        (down/left/up/right).
+        The uncut tree nearest to the agents in summed Manhattan distance; under the swarm
+        rules they step onto it together (reads the full state;
+        :func:`swarm_bench.envs.grid.reference.lumberjacks_gather`). ``key`` is unused.
         """
-        cfg = self.cfg
-        n = cfg.n_agents
-        seen = observation_mask(state.agent_pos, state.tree_pos, cfg.obs_radius, self.metric,
-                                target_active=~state.tree_cut)  # [n, m]
-        rel = state.tree_pos[None, :, :] - state.agent_pos[:, None, :]  # [n, m, 2]
-        manhattan = jnp.sum(jnp.abs(rel), axis=-1)
-        big = jnp.int32(4 * cfg.grid_size + 1)
-        target = jnp.argmin(jnp.where(seen, manhattan, big), axis=-1)  # first minimum
-        any_seen = jnp.any(seen, axis=-1)
-        d = jnp.take_along_axis(rel, target[:, None, None], axis=1)[:, 0, :]  # [n, 2]
-        dr, dc = d[:, 0], d[:, 1]
-        vertical = jnp.abs(dr) >= jnp.abs(dc)
-        toward = jnp.where(vertical, jnp.where(dr > 0, 1, 3), jnp.where(dc > 0, 4, 2))
-        toward = jnp.where((dr == 0) & (dc == 0), 0, toward)
-        wander = jax.random.randint(key, (n,), 1, NUM_ACTIONS, dtype=jnp.int32)
-        return jnp.where(any_seen, toward, wander).astype(jnp.int32)
+        return reference.lumberjacks_gather(self.cfg, state.agent_pos, state.tree_pos, state.tree_cut)
