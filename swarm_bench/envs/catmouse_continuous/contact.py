@@ -16,6 +16,7 @@ from __future__ import annotations
 import dataclasses
 import importlib.util
 import math
+import os
 
 import gymnasium
 import jax
@@ -131,6 +132,25 @@ class CatMouseContactState:
     caught: jax.Array
 
 
+#: MuJoCo Warp's ``OverflowType`` bits (mujoco_warp/_src/types.py) read from ``Data.overflow``:
+#: the solver or its line search stopped at the iteration limit, or a contact / constraint buffer
+#: overflowed (contacts dropped: NEFC, NJMAX_NNZ, BROADPHASE, NARROWPHASE).
+WARP_ITERATIONS, WARP_LS_ITERATIONS = 1 << 9, 1 << 10
+WARP_BUFFER_OVERFLOW = (1 << 0) | (1 << 1) | (1 << 2) | (1 << 3)
+#: Set to 1 to let Warp's kernels print their overflow warnings again ("solver iterations limit
+#: reached ...": thousands of lines a run, issue 32). Off by default; the same events are counted
+#: in ``info`` either way (:meth:`CatMouseContact.physics_info`).
+WARP_WARNINGS_ENV = "SWARM_BENCH_WARP_WARNINGS"
+#: The ``info`` counters of the physics, int32 per env step (0/1; always 0 under MJX-JAX,
+#: which reports none of them).
+PHYSICS_INFO = ("solver_iter_limit", "solver_ls_limit", "contact_overflow")
+
+
+#: Live copies of one world's ``mjx.Data`` assumed during a step, and of the spawn's
+#: ``[E, C, E]`` distance array during a reset (:meth:`CatMouseContact.memory_per_env`).
+DATA_LIVE, RESET_LIVE = 4, 3
+
+
 #: ``impl="auto"`` picks Warp from this many bodies (cats + mice) on: measured full v1 steps on
 #: an H100 (docs/performance.md, 2026-12-16): 3 + 2 JAX 3.3M vs Warp 1.6M env-steps/s, 16 + 8
 #: JAX 0.16M vs Warp 0.27M.
@@ -170,6 +190,17 @@ def warp_data(mj_model, per_env: int, n_envs: int):
     return mjx.make_data(mj_model, impl="warp", naconmax=per_env * n_envs, njmax=per_env)
 
 
+def warp_quiet(mjx_model):
+    """``mjx_model`` (impl Warp) with its kernels' overflow printing off (``warn_overflow = 0``).
+
+    MuJoCo Warp prints a line from the GPU (``wp.printf``) for every world whose solver stops at
+    its iteration limit, every substep: thousands of lines a run at v1's 1 solver iteration, and
+    device printf is not free. The events stay counted in ``Data.overflow``, which
+    :meth:`CatMouseContact.physics_info` reads; the physics is the same either way."""
+    opt = mjx_model.opt
+    return mjx_model.replace(opt=opt.replace(_impl=opt._impl.replace(warn_overflow=0)))
+
+
 class CatMouseContact(CatMouseContinuous):
     """v0's cats and mice with MuJoCo contacts, actuated mice and static obstacles."""
 
@@ -197,6 +228,8 @@ class CatMouseContact(CatMouseContinuous):
         self.ids = None                     # v0's joint map does not apply (mice have actuators)
         self.impl = resolve_impl(c.impl, n + m)
         self.mjx_model = mjx.put_model(self.mj_model, impl=self.impl)
+        if self.impl == "warp" and os.environ.get(WARP_WARNINGS_ENV, "0") != "1":
+            self.mjx_model = warp_quiet(self.mjx_model)
         # Warp sizes its contact buffers for all envs at once: the per-env bound times the most
         # envs expected. Warp wants an MjModel.
         self._data0 = (warp_data(self.mj_model, warp_contacts_per_env(n, m, k), c.warp_max_envs)
@@ -233,8 +266,9 @@ class CatMouseContact(CatMouseContinuous):
             key, jnp.int32(0), qpos, jnp.zeros_like(qpos), jnp.zeros_like(qpos),
             jnp.concatenate([pos[:k], rho[:, None]], axis=1),
             jax.random.uniform(k_h, (m,), maxval=2 * math.pi), jnp.zeros((m,), bool))
-        return state, self._timestep(state, self.zero_reward_terms(), jnp.bool_(False), jnp.int32(0),
-                                     jnp.int32(0))
+        ts = self._timestep(state, self.zero_reward_terms(), jnp.bool_(False), jnp.int32(0), jnp.int32(0))
+        ts.info.update(dict.fromkeys(PHYSICS_INFO, jnp.int32(0)))
+        return state, ts
 
     def step(self, state: CatMouseContactState, actions: jax.Array):
         """One control step with ``actions`` ``[n_cats, 2]`` (force) or ``[n_cats, 1]`` (heading)."""
@@ -248,7 +282,7 @@ class CatMouseContact(CatMouseContinuous):
             sense_radius=c.mouse_sense_radius, flee_speed=c.mouse_speed, wander_speed=c.mouse_wander_speed,
             flee_noise=c.mouse_flee_noise, wander_noise=c.mouse_wander_noise)
         ctrl = jnp.concatenate([self._force(a), mvel.reshape(-1)])
-        qpos, qvel, warm = self._physics(state, ctrl)
+        qpos, qvel, warm, phys = self._physics(state, ctrl)
         finite = jnp.isfinite(qpos) & jnp.isfinite(qvel)
         ok = jnp.all(finite)
         # Non-finite physics: the step is not committed, the episode ends, and its terminal state
@@ -264,8 +298,10 @@ class CatMouseContact(CatMouseContinuous):
         ended = self.episode_ended(state)  # v0's rule: a step from an ended episode holds it
         new = hold_after_end(ended, state, new)
         terminated = jnp.all(new.caught) | (~ok & ~ended)
-        return new, self._timestep(new, zero_after_end(ended, self._get_reward(new, close)), terminated,
-                                   n_invalid, jnp.sum(~finite).astype(jnp.int32))
+        ts = self._timestep(new, zero_after_end(ended, self._get_reward(new, close)), terminated,
+                            n_invalid, jnp.sum(~finite).astype(jnp.int32))
+        ts.info.update(phys)
+        return new, ts
 
     def global_state(self, state: CatMouseContactState) -> jax.Array:
         """v0's global state, then the obstacles (x / L, y / L, radius / L) ``[3K]``."""
@@ -294,9 +330,50 @@ class CatMouseContact(CatMouseContinuous):
         return {"body": relu(-jnp.min(gap, axis=1)), "wall": relu(wall),
                 "obstacle": relu(jnp.max(obst, axis=1, initial=-jnp.inf)), "inside": inside}
 
+    def memory_per_env(self) -> dict[str, int]:
+        """Estimated device bytes that one env of a batched auto-reset rollout needs, by part
+        (docs/performance.md, "Memory per world"; :data:`DATA_LIVE` and :data:`RESET_LIVE` are
+        the assumed live copies, checked against XLA by ``bench_v1 --parts memory``):
+
+        - ``data``: one world's ``mjx.Data``, from the template's arrays (Warp's contact
+          buffer counted at its per-env share, ``naconmax / warp_max_envs`` contacts);
+        - ``physics``: ``DATA_LIVE`` such copies live during a step (the input rebuilt from the
+          template and the solver's outputs);
+        - ``reset``: the spawn's working set, ``RESET_LIVE`` x one placement round's
+          ``[E, C, E]`` float32 distances (E = obstacles + cats + mice, C candidates) plus
+          the candidates ``[P, E, C, 2]`` of all P rounds;
+        - ``obs``: ``[N, obs_dim]`` float32 three times (step, reset, AutoReset's final_obs);
+        - ``total``: their sum (``data`` is inside ``physics``).
+        """
+        c = self.cfg
+        n_ent = self.n_obstacles + self.num_agents + self.n_mice
+        share = 1.0 / c.warp_max_envs if self.impl == "warp" else 1.0
+        naconmax = warp_contacts_per_env(c.n_cats, c.n_mice, self.n_obstacles) * c.warp_max_envs
+        data = 0.0
+        for leaf in jax.tree.leaves(self._data0):
+            nbytes = int(np.prod(np.shape(leaf))) * np.dtype(leaf.dtype).itemsize
+            contact_buffer = self.impl == "warp" and np.ndim(leaf) > 0 and np.shape(leaf)[0] == naconmax
+            data += nbytes * (share if contact_buffer else 1.0)
+        rounds = SPAWN_ROUNDS * (2 if self.n_obstacles else 1) + SPAWN_RELAXED_ROUNDS
+        reset = 4 * (RESET_LIVE * n_ent * SPAWN_CANDIDATES * n_ent + rounds * n_ent * SPAWN_CANDIDATES * 2)
+        obs = 3 * 4 * self.num_agents * self.obs_dim
+        out = {"data": int(data), "physics": int(DATA_LIVE * data), "reset": int(reset), "obs": int(obs)}
+        out["total"] = out["physics"] + out["reset"] + out["obs"]
+        return out
+
     # ------------------------------------------------------------------ internals
     def _physics(self, state: CatMouseContactState, ctrl: jax.Array):
-        """``substeps`` x ``mjx.step`` from the state's qpos/qvel/warm start and obstacles."""
+        """``substeps`` x ``mjx.step`` from the state's qpos/qvel/warm start and obstacles, with
+        ``ctrl`` (cats' motors, then the mice's servo targets) fixed for the whole control step.
+
+        Returns ``(qpos, qvel, qacc_warmstart, info)``; ``info``: :meth:`physics_info`."""
+        d = self._physics_data(state, ctrl)
+        return d.qpos, d.qvel, d.qacc_warmstart, self.physics_info(d)
+
+    def _physics_data(self, state: CatMouseContactState, ctrl: jax.Array):
+        """The ``mjx.Data`` after the control step's substeps (see :meth:`_physics`). Nothing but
+        ``mjx.step`` runs between the substeps: the mice's and cats' controls are computed once
+        per control step, before the first."""
         d = self._data0.replace(qpos=state.qpos, qvel=state.qvel, qacc_warmstart=state.qacc_warmstart,
                                 mocap_pos=self.mocap_pos(state), ctrl=ctrl)
         if self.unroll_substeps:
@@ -304,7 +381,21 @@ class CatMouseContact(CatMouseContinuous):
                 d = mjx.step(self.mjx_model, d)
         else:
             d = jax.lax.fori_loop(0, self.cfg.substeps, lambda _, d: mjx.step(self.mjx_model, d), d)
-        return d.qpos, d.qvel, d.qacc_warmstart
+        return d
+
+    def physics_info(self, d) -> dict[str, jax.Array]:
+        """:data:`PHYSICS_INFO` of the ``mjx.Data`` ``d`` after a control step, int32 0/1 each:
+        in some substep the constraint solver (``solver_iter_limit``) or its line search
+        (``solver_ls_limit``) stopped at its iteration limit, or a contact or constraint buffer
+        overflowed so contacts were dropped (``contact_overflow``). Read from Warp's sticky
+        per-world overflow bits (the template starts every control step at 0); MJX-JAX reports
+        none of these, so they are 0 there."""
+        if self.impl != "warp":
+            return dict.fromkeys(PHYSICS_INFO, jnp.int32(0))
+        bits = d._impl.overflow.reshape(())
+        flag = lambda mask: ((bits & mask) != 0).astype(jnp.int32)  # noqa: E731
+        return {"solver_iter_limit": flag(WARP_ITERATIONS), "solver_ls_limit": flag(WARP_LS_ITERATIONS),
+                "contact_overflow": flag(WARP_BUFFER_OVERFLOW)}
 
     def mocap_pos(self, state: CatMouseContactState) -> jax.Array:
         """``[K, 3]`` obstacle sphere centres, m: raised by ``dz`` so the footprint is the radius."""
