@@ -12,8 +12,8 @@ over agents):
 
 with the random and greedy scripted policies' returns on the same evaluation keys as
 horizontal reference lines (evaluated once per run, :func:`reference_returns`). One
-legend below the panels, human tick labels (50k, 1M), y-limits that ignore outliers
-(:func:`~swarm_bench.figures.curves.robust_ylim`) but always show the references.
+legend below the panels, human tick labels (50k, 1M), y-limits that hold every value and
+the references (:func:`~swarm_bench.figures.curves.y_limits`; outliers on a symlog axis).
 Matplotlib is used through the Agg canvas only: no pyplot state, the user's backend
 never changes.
 """
@@ -27,7 +27,7 @@ from typing import Any
 import numpy as np
 
 from swarm_bench.core.io import atomic_write_json
-from swarm_bench.figures.curves import Curve, Panel, robust_ylim, sample_efficiency_figure  # noqa: F401
+from swarm_bench.figures.curves import Curve, Panel, sample_efficiency_figure, y_limits  # noqa: F401
 from swarm_bench.figures.style import save_figure
 
 #: Evaluation episodes per scripted reference policy (capped by the run's eval episodes).
@@ -151,11 +151,13 @@ def run_curve(run_dir: str | Path, label: str | None = None) -> tuple[Curve, dic
 
 def comparison_figure(run_dirs: list[str | Path], labels: list[str] | None = None, estimator: str = "iqm",
                       title: str | None = None):
-    """One panel, one evaluation curve per run (``swarm-bench curves``).
+    """One panel per task, one evaluation curve per run (``swarm-bench curves``).
 
-    Reference lines are drawn when every run has the same task configuration (the same
-    greedy and random returns hold for all of them). ``labels`` (one per run) replace
-    the default ``"<algo> (<dir>)"``; duplicate labels are an error (colours follow labels).
+    Runs of different tasks (returns on different scales) get a panel each, with its own
+    y-limits holding every curve; runs of one task share a panel. A panel's reference
+    lines are drawn when all its runs have the same task configuration (the same greedy
+    and random returns hold for all of them). ``labels`` (one per run) replace the
+    default ``"<algo> (<dir>)"``; duplicate labels are an error (colours follow labels).
     """
     if not run_dirs:
         raise ValueError("give at least one run directory")
@@ -167,12 +169,14 @@ def comparison_figure(run_dirs: list[str | Path], labels: list[str] | None = Non
     if dup:
         raise ValueError(f"two runs have the label {dup[0]!r}; pass --label NAME once per run to tell "
                          "them apart")
-    same_task = len({i["task_config_hash"] for _, i in got}) == 1
-    refs = got[0][1]["references"] if same_task else {}
-    tasks = sorted({str(i["task_id"]) for _, i in got})
-    note = "" if same_task else " (task configurations differ: no reference lines)"
-    panel = Panel(", ".join(tasks) + note, [c for c, _ in got], refs)
-    return sample_efficiency_figure([panel], title=title, estimator=estimator,
+    panels = []
+    for task in dict.fromkeys(str(i["task_id"]) for _, i in got):  # in the order given
+        runs = [(c, i) for c, i in got if str(i["task_id"]) == task]
+        same_config = len({i["task_config_hash"] for _, i in runs}) == 1
+        refs = runs[0][1]["references"] if same_config else {}
+        note = "" if same_config else " (configurations differ: no reference lines)"
+        panels.append(Panel(task + note, [c for c, _ in runs], refs))
+    return sample_efficiency_figure(panels, title=title, estimator=estimator, ncols=min(len(panels), 3),
                                     ylabel="evaluation team return", panel_size=(4.6, 3.0))
 
 

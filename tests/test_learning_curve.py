@@ -38,7 +38,7 @@ def test_figure_shows_eval_iqm_and_interval_references_and_legend_outside():
                   if ln.get_gid().startswith("reference:"))
     assert refs == [-3.0, 9.0]
     lo, hi = ax_e.get_ylim()
-    assert lo > -1000 and lo < -3.0 and hi > 9.0  # the -1e6 chunk does not squash the plot
+    assert lo < -3.0 and hi > 9.0 and ax_e.get_yscale() == "linear"  # data and references held
     # The training curve drops the chunk where seed 1 ended no episode (every point: 2 seeds).
     train = next(ln for ln in ax_t.get_lines() if ln.get_gid() == "curve:training")
     np.testing.assert_allclose(train.get_xdata(), [100, 200, 300])
@@ -86,11 +86,38 @@ def test_curves_command_compares_runs_in_one_figure(tmp_path, capsys):
     assert "is not a run directory" in capsys.readouterr().err
 
 
-def test_robust_ylim_drops_outliers_but_keeps_references():
+def test_y_limits_hold_every_value_and_outliers_go_symlog():
+    from swarm_bench.figures.curves import Curve, Panel, outlier_linthresh, sample_efficiency_figure, y_limits
+
     vals = [np.r_[np.linspace(0, 10, 50), 1e9]]
-    lo, hi = curves.robust_ylim(vals, always=[-5.0])
-    assert lo < -5.0 and 10 <= hi < 100
-    assert curves.robust_ylim([np.array([np.nan])]) is None
+    lo, hi = y_limits(vals, always=[-5.0])
+    assert lo < -5.0 and hi >= 1e9                      # nothing clipped, the reference held
+    assert outlier_linthresh(vals, always=[-5.0]) == 10.0  # the bulk stays linear
+    assert outlier_linthresh([np.linspace(0, 10, 50)]) is None
+    assert y_limits([np.array([np.nan])]) is None
+    # A diverged evaluation (-1e6 among returns near 5) is drawn, on a symlog axis.
+    per_seed = np.array([[4.0, 5, 6, 5, 6, 7, 6, -1e6], [5.0, 6, 7, 6, 7, 6, 7, -1e6]])
+    fig = sample_efficiency_figure([Panel("t", [Curve("c", np.arange(1, 9) * 100, per_seed)])],
+                                   estimator="mean", n_boot=50)
+    ax = fig.axes[0]
+    assert ax.get_yscale() == "symlog" and ax.get_ylim()[0] <= -1e6 and ax.get_ylim()[1] >= 7.0
+
+
+def test_curves_of_two_tasks_get_a_panel_each_holding_every_curve(tmp_path):
+    a = _run_dir(tmp_path / "a", "ippo", 10.0, {"random": -1.0, "greedy": 3.0})
+    b = _run_dir(tmp_path / "b", "ippo", -4000.0, None)  # another task, another scale
+    cfg = json.loads((b / "config.json").read_text())
+    cfg.update(task_id="catmouse-swarm-v0", task_config_hash="x")
+    (b / "config.json").write_text(json.dumps(cfg))
+    fig = curves.comparison_figure([a, b], ["grid", "swarm"], estimator="mean")
+    assert [ax.get_title() for ax in fig.axes] == ["catmouse-grid-v0", "catmouse-swarm-v0"]
+    for ax, label in zip(fig.axes, ["grid", "swarm"], strict=True):
+        (line,) = [ln for ln in ax.get_lines() if ln.get_gid().startswith("curve:")]
+        assert line.get_gid() == f"curve:{label}"
+        lo, hi = ax.get_ylim()
+        assert lo <= line.get_ydata().min() and line.get_ydata().max() <= hi   # every point inside
+    assert {ln.get_gid() for ln in fig.axes[0].get_lines()} >= {"reference:greedy", "reference:random"}
+    assert not [ln for ln in fig.axes[1].get_lines() if ln.get_gid().startswith("reference:")]
 
 
 def test_write_learning_curve_and_cached_reference_returns(tmp_path, monkeypatch):

@@ -5,9 +5,10 @@
     swarm-bench curves RUN_DIR [RUN_DIR ...] --out compare.pdf [--label NAME ...]
                        [--estimator iqm|mean] [--title TEXT]
 
-One panel, one curve per run (IQM or mean over its seeds with the 95% bootstrap
-interval over seeds), greedy and random reference lines when the runs share a task
-configuration. ``--out`` ending in .png, .svg or .pdf writes that file; a name without a
+One panel per task (runs of different tasks never share a y-axis), one curve per run
+(IQM or mean over its seeds with the 95% bootstrap interval over seeds), greedy and
+random reference lines where a panel's runs share a task configuration; the y-limits
+hold every curve. ``--out`` ending in .png, .svg or .pdf writes that file; a name without a
 suffix writes all three. The work is :func:`swarm_bench.baselines.curves.write_comparison`.
 """
 

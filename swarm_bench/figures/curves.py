@@ -99,23 +99,40 @@ def curve_band(per_seed: Any, estimator: str = "iqm", n_boot: int = CURVE_BOOT, 
     return {"keep": keep, "mid": mid, "lo": np.asarray(lo), "hi": np.asarray(hi)}
 
 
-def robust_ylim(values: Sequence[np.ndarray], always: Sequence[float] = (), pad: float = 0.08
-                ) -> tuple[float, float] | None:
-    """``(low, high)`` holding the finite ``values`` except outliers (beyond 3 interquartile
-    ranges from the quartiles), widened to hold every value of ``always`` (reference
-    lines), padded by ``pad`` of the range (``None`` when nothing is finite)."""
+def _finite(values: Sequence[np.ndarray]) -> np.ndarray:
     v = np.concatenate([np.ravel(np.asarray(a, np.float64)) for a in values]) if len(values) else np.array([])
-    v = v[np.isfinite(v)]
-    keep = [float(a) for a in always if np.isfinite(a)]
-    if v.size == 0 and not keep:
+    return v[np.isfinite(v)]
+
+
+def y_limits(values: Sequence[np.ndarray], always: Sequence[float] = (), pad: float = 0.08
+             ) -> tuple[float, float] | None:
+    """``(low, high)`` holding every finite value of ``values`` and of ``always`` (reference
+    lines), padded by ``pad`` of the range; ``None`` when nothing is finite. Nothing is
+    ever left outside: a figure never clips data away (outliers go on a symlog axis,
+    :func:`outlier_linthresh`)."""
+    v = np.concatenate([_finite(values), [float(a) for a in always if np.isfinite(a)]])
+    if v.size == 0:
         return None
-    if v.size:
-        q1, q3 = np.percentile(v, [25, 75])
-        iqr = q3 - q1
-        v = v[(v >= q1 - 3 * iqr) & (v <= q3 + 3 * iqr)]
-    lo, hi = min([v.min(initial=np.inf), *keep]), max([v.max(initial=-np.inf), *keep])
+    lo, hi = float(v.min()), float(v.max())
     span = max(hi - lo, 1e-6 * max(1.0, abs(hi)), 1e-9)
-    return float(lo - pad * span), float(hi + pad * span)
+    return lo - pad * span, hi + pad * span
+
+
+def outlier_linthresh(values: Sequence[np.ndarray], always: Sequence[float] = ()) -> float | None:
+    """The linear range of a symlog y axis when some finite value lies beyond 3 interquartile
+    ranges of the quartiles (a -1e6 chunk among returns of -40): the largest absolute value
+    of the rest, so the bulk stays linear and readable and the outliers stay drawn, on a
+    logarithmic stretch. ``None`` when there is no outlier (a plain linear axis)."""
+    v = _finite(values)
+    if v.size < 4:
+        return None
+    q1, q3 = np.percentile(v, [25, 75])
+    iqr = q3 - q1
+    inside = (v >= q1 - 3 * iqr) & (v <= q3 + 3 * iqr)
+    if inside.all() or not inside.any():
+        return None
+    bulk = np.concatenate([v[inside], [float(a) for a in always if np.isfinite(a)]])
+    return float(max(np.abs(bulk).max(), 1e-6))
 
 
 def seeds_text(n: int) -> str:
@@ -160,7 +177,13 @@ def draw_panel(ax, panel: Panel, colours: Mapping[str, str], estimator: str = "i
                    label=f"{name} policy", gid=f"reference:{name}", zorder=1)
     if not drawn:
         ax.text(0.5, 0.5, "no data yet", transform=ax.transAxes, ha="center", va="center", color="0.4")
-    lim = robust_ylim(values, list(panel.references.values()))
+    refs = list(panel.references.values())
+    linthresh = outlier_linthresh(values, refs)
+    if linthresh is not None:  # outliers: drawn on a symlog stretch, never cut off
+        ax.set_yscale("symlog", linthresh=linthresh, linscale=4.0)
+        ax.text(0.99, 0.01, "symlog axis (outliers)", transform=ax.transAxes, ha="right", va="bottom",
+                fontsize="x-small", color="0.4")
+    lim = y_limits(values, refs)
     if lim is not None:
         ax.set_ylim(*lim)
     ax.set_title(panel.title)
