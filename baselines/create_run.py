@@ -158,6 +158,10 @@ def prepare_run(task: str, overrides: dict[str, Any], algo: str = "ippo", seeds:
     from swarm_bench.baselines.config import algo_config
     from swarm_bench.baselines.parallel import make_placement
 
+    from swarm_bench.baselines.run_dir import check_new_run_dir
+
+    if out is not None:
+        check_new_run_dir(out)  # first: a refused --out costs nothing and prints no start banner
     total_steps = default_total_steps() if total_steps is None else int(total_steps)
     spec = resolve(task)
     task_ov, algo_ov = split_overrides(spec, overrides, algo)

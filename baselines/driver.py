@@ -220,8 +220,11 @@ def _writing(run_dir: Path):
 
 
 def resume_run(run_dir: Path, progress: bool = True, log=print, placement: Placement | None = None,
-               loggers: Callable[[int | None], Loggers] | None = None) -> Any:
+               loggers: Callable[[int | None], Loggers] | None = None, total_steps: int | None = None) -> Any:
     """Continue a run from its newest checkpoint (or from scratch if it saved none).
+
+    ``total_steps`` (env steps per seed, ``train --resume DIR --steps S``) extends the run to
+    that budget first (:func:`extend_run_config`); fewer steps than the run's own is an error.
 
     ``placement`` may differ from the original run's: a checkpoint holds whole arrays.
     A corrupt newest checkpoint is skipped with a warning (the next older intact one is
@@ -230,7 +233,43 @@ def resume_run(run_dir: Path, progress: bool = True, log=print, placement: Place
     is known, so they can drop what the interrupted run logged after it.
     """
     with _writing(run_dir):
-        return _resume_run(run_dir, progress, log, placement, loggers)
+        return _resume_run(run_dir, progress, log, placement, loggers, total_steps)
+
+
+def extend_run_config(run_dir: Path, run_cfg: dict[str, Any], total_steps: int, log=print) -> dict[str, Any]:
+    """``run_cfg`` extended to ``total_steps`` env steps per seed, rewritten into ``config.json``.
+
+    The run's updates so far stay exactly what they were, so extending is refused (one line,
+    the fix) when it would change them: fewer updates than the run's own, a learning rate
+    annealed over the old length (``anneal_lr``), or a finished run whose last chunk was a
+    short one (the chunk schedule of the longer run differs from there). Unchanged when the
+    budget rounds to the run's own update count.
+    """
+    spu, old = int(run_cfg["steps_per_update"]), int(run_cfg["num_updates"])
+    new = max(1, -(-int(total_steps) // spu))
+    if new == old:
+        return run_cfg
+    fix = f"leave --steps out to continue the run as it is, or train a new run with --steps {total_steps}"
+    if new < old:
+        raise ValueError(f"--steps {total_steps} is {new} updates, fewer than the {old} updates ({old * spu} "
+                         f"steps per seed) of the run in {run_dir}; a resume can only extend a run: {fix}")
+    algo_cfg = run_cfg["algo_config"]
+    if algo_cfg.get("anneal_lr"):
+        raise ValueError(f"the run in {run_dir} anneals its learning rate to 0 over its {old} updates "
+                         f"(anneal_lr=true), so extending it would change the updates already made; {fix}")
+    chunk = int(algo_cfg.get("chunk_updates") or 1)
+    if old % chunk and any(r.get("update") == old for r in read_jsonl(run_dir / "metrics.jsonl", what="run log")
+                           if isinstance(r, dict)):
+        raise ValueError(f"the run in {run_dir} ended on a short last chunk (update {old}, chunks of {chunk}), so "
+                         f"its logs cannot continue on the chunk schedule of a longer run; {fix}")
+    ext = {**run_cfg, "total_steps": int(total_steps), "num_updates": new,
+           "extended": [*run_cfg.get("extended", []), {"from_steps": int(run_cfg["total_steps"]),
+                                                       "to_steps": int(total_steps)}]}
+    if is_writer():
+        atomic_write_text(run_dir / "config.json", json.dumps(ext, indent=1) + "\n")
+    rounded = f" (--steps {total_steps:,} rounded up to whole updates)" if new * spu != total_steps else ""
+    log(f"extending {run_dir} from {old} to {new} updates = {new * spu:,} env steps per seed{rounded}")
+    return ext
 
 
 #: The run's JSON-lines logs, which a resume keeps (up to its checkpoint) and appends to.
@@ -270,9 +309,11 @@ def check_run_files(run_dir: Path, run_cfg: dict[str, Any]) -> None:
 
 
 def _resume_run(run_dir: Path, progress: bool, log, placement: Placement | None,
-                loggers: Callable[[int | None], Loggers] | None) -> Any:
+                loggers: Callable[[int | None], Loggers] | None, total_steps: int | None = None) -> Any:
     run_cfg = read_run_config(run_dir)
     check_run_files(run_dir, run_cfg)  # before building anything: refusals cost nothing
+    if total_steps is not None:
+        run_cfg = extend_run_config(run_dir, run_cfg, total_steps, log)
     env, setup = build_from_config(run_cfg)
     setup = with_placement(setup, placement)
     seeds = run_cfg["seeds"]

@@ -8,10 +8,11 @@ from __future__ import annotations
 
 import contextlib
 import os
+import warnings
 from typing import Any
 
 from swarm_bench.baselines.loading import make_act_fn
-from swarm_bench.baselines.run_dir import read_run_config, run_lock
+from swarm_bench.baselines.run_dir import is_locked, read_run_config, run_lock
 from swarm_bench.baselines.train import Setup
 from swarm_bench.baselines.transfer import load_policy_at, typed_overrides
 
@@ -86,7 +87,8 @@ def evaluate_run_dir(run_dir: str | os.PathLike, episodes: int = 1000, eval_seed
 
 def write_run_eval(run_dir: str | os.PathLike, out: str | os.PathLike | None = None, episodes: int = 1000,
                    eval_seed: int = 0, gamma: float = 0.99, batch_size: int | None = None,
-                   n_boot: int = 2000, overrides: dict[str, Any] | None = None) -> tuple[dict[str, Any], str]:
+                   n_boot: int = 2000, overrides: dict[str, Any] | None = None,
+                   warn=None) -> tuple[dict[str, Any], str]:
     """Evaluate a run directory (:func:`evaluate_run_dir`) and (re)write ``eval.json``.
 
     With ``overrides`` (task parameters, e.g. another swarm size: :func:`load_policy_at`)
@@ -101,7 +103,8 @@ def write_run_eval(run_dir: str | os.PathLike, out: str | os.PathLike | None = N
     episodes, key set, gamma) are kept; the re-evaluated step is replaced. Returns
     ``(eval.json object, its path)``. ``ValueError`` for a bad setting, another run's
     directory as ``out``, or a run's own ``eval.json`` made another way (its
-    evaluations would be dropped).
+    evaluations would be dropped). ``warn(message)`` (default :func:`warnings.warn`) is told
+    when the run is still being trained by another process.
     """
     from swarm_bench import evaluation
 
@@ -129,6 +132,12 @@ def write_run_eval(run_dir: str | os.PathLike, out: str | os.PathLike | None = N
         out = os.path.join(run_dir, evaluation.other_eval_dir(episodes, eval_seed, gamma))
     target = os.fspath(out) if out is not None else run_dir
     evaluation.check_eval_target(run_dir, target, episodes, eval_seed, gamma)  # refuse early, not after minutes
+    if os.path.realpath(target) != os.path.realpath(run_dir) and is_locked(run_dir):
+        # (Into the run itself the lock refuses it.) Evaluating a run mid-training is allowed, but
+        # its newest checkpoint is not the final policy: say so.
+        (warn or (lambda msg: warnings.warn(msg, stacklevel=3)))(
+            f"{run_dir} is still being trained (another process holds its lock): this evaluates its newest "
+            "checkpoint so far, not the final policy")
     ev = evaluate_run_dir(run_dir, episodes=episodes, eval_seed=eval_seed, gamma=gamma, batch_size=batch_size,
                           overrides=overrides, run_cfg=run_cfg)
     env, run_cfg, step, params_by_seed = ev["env"], ev["run_cfg"], ev["step"], ev["params_by_seed"]

@@ -118,7 +118,9 @@ def test_non_empty_out_and_out_file_are_refused(run, tmp_path, capsys):
     assert cli.main([*ARGS, "--out", str(afile / "sub")]) == 2  # the OSError of mkdir, as one line
     assert "Not a directory" in _one_line_error(capsys)
     assert cli.main([*ARGS, "--out", str(run)]) == 2
-    assert "already holds a run" in _one_line_error(capsys)
+    got = capsys.readouterr()
+    assert "already holds a run" in got.err and got.err.count("\n") == 1
+    assert "training" not in got.out  # the start banner only once --out is accepted
 
 
 def test_stale_checkpoints_never_win_pruning(tmp_path):
@@ -345,3 +347,62 @@ def test_the_resume_schedule_check_is_constant_memory(tmp_path):
     with pytest.raises(ValueError, match="row 2 has 7, expected 6"):
         path.write_text("".join(json.dumps({"update": u}) + "\n" for u in (3, 7)))
         read_log(path, "update", 3, 10**18)
+
+
+# --- Resume and evaluation say what they do (issue 34) ------------------------------------------
+
+def test_resume_with_more_steps_extends_the_run(run, tmp_path, capsys):
+    d = _copy(run, tmp_path / "longer")
+    assert cli.main(["train", "--resume", str(d), "--steps", str((UPDATES + 2) * 64 - 10), "--no-progress"]) == 0
+    out = capsys.readouterr().out
+    assert f"extending {d} from {UPDATES} to {UPDATES + 2} updates" in out and "rounded up" in out
+    cfg = json.loads((d / "config.json").read_text())
+    assert cfg["num_updates"] == UPDATES + 2 and cfg["extended"] == [{"from_steps": UPDATES * 64,
+                                                                      "to_steps": (UPDATES + 2) * 64 - 10}]
+    for name in ("metrics.jsonl", "train_episodes.jsonl"):
+        assert [json.loads(x)["update"] for x in (d / name).read_text().splitlines()] == \
+            list(range(1, UPDATES + 3))
+    assert load_policy(d).step == (UPDATES + 2) * 64
+    # The first UPDATES updates are the original run's, untouched.
+    assert _metrics_lines(d)[:UPDATES] == _metrics_lines(run)
+
+
+@pytest.mark.parametrize("flags, word", [
+    (["--steps", "64"], "a resume can only extend a run"),
+    (["--algo", "mappo"], "--algo mappo conflicts with the run"),
+    (["--seeds", "5"], "--seeds 5 conflicts with the run"),
+    (["--seed", "3"], "--seed 3 conflicts with the run"),
+    (["--eval-episodes", "7"], "--eval-episodes 7 conflicts"),
+    (["--out", "elsewhere"], "continues the run in place; drop --out"),
+])
+def test_resume_refuses_flags_that_conflict_with_the_run(run, tmp_path, capsys, flags, word):
+    d = _copy(run, tmp_path / "conflict")
+    before = {p.name: p.read_bytes() for p in d.iterdir() if p.is_file()}
+    assert cli.main(["train", "--resume", str(d), *flags, "--no-progress"]) == 2
+    assert word in _one_line_error(capsys)
+    assert {p.name: p.read_bytes() for p in d.iterdir() if p.is_file()} == before  # never ignored, nothing done
+
+
+def test_resume_accepts_flags_that_agree_with_the_run(run, tmp_path, capsys):
+    d = _copy(run, tmp_path / "agree")
+    assert cli.main(["train", "--resume", str(d), "--algo", "ippo", "--seeds", "2", "--seed", "0",
+                     "--steps", str(UPDATES * 64), "--no-progress"]) == 0
+    assert "extending" not in capsys.readouterr().out
+
+
+def test_eval_of_a_run_still_training_warns(run, tmp_path, capsys):
+    d = _copy(run, tmp_path / "busy")
+    with run_lock(d):  # another process training it
+        assert cli.main(["eval", str(d), "--episodes", "2", "--n-boot", "10", "--out", str(tmp_path / "e")]) == 0
+    err = capsys.readouterr().err
+    assert "warning:" in err and "still being trained" in err and "not the final policy" in err
+    assert cli.main(["eval", str(d), "--episodes", "2", "--n-boot", "10", "--out", str(tmp_path / "f")]) == 0
+    assert "still being trained" not in capsys.readouterr().err  # lock released: no warning
+
+
+def test_eval_of_a_run_without_checkpoint_names_the_resume(run, tmp_path, capsys):
+    d = _copy(run, tmp_path / "fresh")
+    shutil.rmtree(d / "checkpoints")
+    assert cli.main(["eval", str(d), "--episodes", "2", "--out", str(tmp_path / "e")]) == 2
+    err = _one_line_error(capsys)
+    assert "saved none yet" in err and f"'swarm-bench train --resume {d}' continues it" in err

@@ -243,3 +243,39 @@ def test_sigterm_ends_training_like_ctrl_c_with_143(tmp_path):
     csv = (run_dir / "scalars.csv").read_text()
     assert csv.endswith("\n") and len(csv.splitlines()) >= 2, csv  # header and rows, flushed on close
     assert list_checkpoints(run_dir / "checkpoints")
+
+
+def test_type_and_range_errors_quote_the_algorithms_own_defaults(capsys, tmp_path):
+    """IPPO's lr default is 5e-4 (configs/ippo.toml), not AlgoConfig's 3e-4: every kind of
+    override error says so."""
+    for bad in ("lr=abc", "lr=5", "algo.lr=-1"):
+        assert cli.main(["train", "catmouse-grid", bad, "--out", str(tmp_path / "x")]) == 2
+        err = capsys.readouterr().err
+        assert "lr: float in [1e-07, 1.0] (default 0.0005)" in err and "0.0003" not in err, (bad, err)
+    assert not (tmp_path / "x").exists()
+
+
+@pytest.mark.parametrize("argv, hint", [
+    (["train", "catmouse-grid", "n_cat=3"], "Did you mean 'n_cats'?"),
+    (["train", "catmouse-grid", "algo.lrr=1e-3"], "Did you mean 'lr'?"),
+    (["train", "catmouse-gird"], "Did you mean 'catmouse-grid'?"),
+    (["eval", "catmouse-gird", "--policy", "greedy", "--out", "{tmp}"], "Did you mean 'catmouse-grid'?"),
+])
+def test_typos_get_did_you_mean(capsys, tmp_path, argv, hint):
+    argv = [a.replace("{tmp}", str(tmp_path / "e")) for a in argv]
+    assert cli.main([*argv, *([] if argv[0] == "eval" else ["--out", str(tmp_path / "x")])]) == 2
+    assert hint in capsys.readouterr().err
+
+
+def test_the_start_line_says_how_steps_were_rounded(capsys, tmp_path, monkeypatch):
+    """--steps 1000 with 64 steps per update trains 16 updates = 1,024 steps: the start line says so."""
+    from swarm_bench.baselines import driver
+
+    monkeypatch.setattr(driver, "start_run", lambda *a, **k: None)  # the banner is the point, not training
+    assert cli.main(["train", "catmouse-grid", *TINY, "--steps", "1000", "--eval-episodes", "0", "--no-progress",
+                     "--out", str(tmp_path / "r")]) == 0
+    out = capsys.readouterr().out
+    assert "16 updates x 64 steps = 1,024 steps per seed (--steps 1,000 rounded up to whole updates)" in out
+    assert cli.main(["train", "catmouse-grid", *TINY, "--steps", "1024", "--eval-episodes", "0", "--no-progress",
+                     "--out", str(tmp_path / "s")]) == 0
+    assert "rounded" not in capsys.readouterr().out

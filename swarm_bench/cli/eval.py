@@ -24,6 +24,7 @@ the metrics and the file layout, :mod:`swarm_bench.stats` for the intervals.
 from __future__ import annotations
 
 import argparse
+import sys
 from typing import Any
 
 # Kept here (not imported from swarm_bench.policies) so building the CLI parser stays
@@ -83,7 +84,7 @@ def run(args: argparse.Namespace) -> int:
             raise ValueError("task overrides are only accepted with --policy; to evaluate a run at other "
                              f"settings use --override {' '.join(args.overrides)}")
         obj, path = write_run_eval(args.target, args.out, overrides=parse_cli_overrides(args.override),
-                                   **settings)
+                                   warn=lambda msg: print(f"warning: {msg}", file=sys.stderr), **settings)
     print(format_summary(obj["summary"]))
     print(f"wrote {path}")
     return 0

@@ -32,18 +32,20 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("overrides", nargs="*", metavar="key=value",
                    help="task (n_cats=3) or algorithm (lr=3e-4) overrides, right after TASK; "
                         "prefix task./algo. if ambiguous")
-    p.add_argument("--algo", default="ippo", choices=ALGOS, help="algorithm (default ippo)")
-    p.add_argument("--seeds", type=int, default=1, help="number of seeds trained in parallel (default 1)")
-    p.add_argument("--seed", type=int, default=0, help="first seed (default 0)")
+    # Defaults are None so that --resume can tell a flag given (checked against the run) from one left out.
+    p.add_argument("--algo", default=None, choices=ALGOS, help="algorithm (default ippo)")
+    p.add_argument("--seeds", type=int, default=None, help="number of seeds trained in parallel (default 1)")
+    p.add_argument("--seed", type=int, default=None, help="first seed (default 0)")
     p.add_argument("--steps", type=int, default=None,
                    help=f"env steps per seed (default {DEFAULT_STEPS_ACCEL:,} on a GPU, "
                         f"{DEFAULT_STEPS_CPU:,} on CPU)")
     p.add_argument("--out", default=None, help="run directory (default runs/<task>-<algo>-<timestamp>)")
     p.add_argument("--resume", default=None, metavar="DIR",
-                   help="continue the run in DIR from its last checkpoint")
+                   help="continue the run in DIR from its last checkpoint; with --steps S, extend it to S "
+                        "env steps per seed")
     p.add_argument("--eval-every", type=int, default=None,
                    help="evaluate every K env steps per seed (default: about 10 evaluations)")
-    p.add_argument("--eval-episodes", type=int, default=100,
+    p.add_argument("--eval-episodes", type=int, default=None,
                    help="deterministic evaluation episodes per seed (default 100; 0 disables)")
     p.add_argument("--no-progress", action="store_true", help="no progress bar (log lines only)")
     p.add_argument("--logger", action="append", default=None, metavar="{csv,tensorboard,wandb}",
@@ -69,11 +71,20 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
 def _check_args(args: argparse.Namespace) -> None:
     if args.devices is not None and args.devices < 1:
         raise ValueError(f"--devices must be >= 1, got {args.devices}")
+    if args.steps is not None and args.steps < 1:
+        raise ValueError(f"--steps must be >= 1, got {_shown(args.steps)}")
     if args.resume is not None:
         if args.task is not None or args.overrides:
             raise ValueError("--resume DIR takes its task, algorithm and overrides from DIR/config.json; "
                              "do not also give TASK or key=value")
-        return
+        if args.out is not None:
+            raise ValueError(f"--resume {args.resume} continues the run in place; drop --out {args.out} (or "
+                             "train a new run into it without --resume)")
+        return  # --algo, --seeds, ... are checked against the run's config.json (_check_resume)
+    args.algo = args.algo or "ippo"
+    args.seeds = 1 if args.seeds is None else args.seeds
+    args.seed = 0 if args.seed is None else args.seed
+    args.eval_episodes = 100 if args.eval_episodes is None else args.eval_episodes
     if args.task is None:
         raise ValueError("give a TASK (see 'swarm-bench list') or --resume DIR")
     from swarm_bench.baselines.create_run import MAX_SEEDS
@@ -83,8 +94,6 @@ def _check_args(args: argparse.Namespace) -> None:
                          f"{_shown(args.seeds)}; split more seeds over several runs")
     if args.seed < 0:
         raise ValueError(f"--seed must be >= 0, got {args.seed}")
-    if args.steps is not None and args.steps < 1:
-        raise ValueError(f"--steps must be >= 1, got {args.steps}")
     if args.eval_every is not None and args.eval_every < 1:
         raise ValueError(f"--eval-every must be >= 1, got {args.eval_every}")
     if args.eval_episodes < 0:
@@ -142,10 +151,12 @@ def _train(args: argparse.Namespace, progress: bool, logger_names: list[str], op
         from swarm_bench.baselines.run_dir import read_run_config
 
         run_cfg = read_run_config(run_dir)
+        _check_resume(args, run_dir, run_cfg)
         seeds = len(run_cfg["seeds"])
-        resume_run(run_dir, progress=progress,
+        resume_run(run_dir, progress=progress, total_steps=args.steps,
                    placement=_placement(args, run_cfg["algo_config"].get("num_envs"), seeds),
                    loggers=(lambda step: loggers_for(run_dir, run_cfg, step)) if logger_names else None)
+        run_cfg = read_run_config(run_dir)  # --steps may have extended it
     else:
         from swarm_bench.baselines.create_run import prepare_run
         from swarm_bench.core.config import parse_cli_overrides
@@ -163,9 +174,13 @@ def _train(args: argparse.Namespace, progress: bool, logger_names: list[str], op
                                f"'swarm-bench train --resume {run_dir}'")
         from swarm_bench.baselines.run_dir import seeds_text
 
+        steps = setup.num_updates * setup.steps_per_update
+        rounded = (f" (--steps {run_cfg['total_steps']:,} rounded up to whole updates)"
+                   if steps != run_cfg["total_steps"] else "")
+        # Printed once --out is accepted (prepare_run checks it first): never a banner, then a refusal.
         print(f"training {run_cfg['algo']} on {run_cfg['task_id']} (hash {run_cfg['task_config_hash']}), "
-              f"seeds {seeds_text(run_cfg['seeds'])}, {setup.num_updates} updates x {setup.steps_per_update} steps, "
-              f"{run_cfg['device']} -> {run_dir}")
+              f"seeds {seeds_text(run_cfg['seeds'])}, {setup.num_updates} updates x {setup.steps_per_update} "
+              f"steps = {steps:,} steps per seed{rounded}, {run_cfg['device']} -> {run_dir}")
         start_run(run_dir, run_cfg, env, setup, progress=progress,
                   loggers=(lambda step: loggers_for(run_dir, run_cfg, step)) if logger_names else None)
     print(f"done: {run_dir}")
@@ -176,6 +191,21 @@ def _train(args: argparse.Namespace, progress: bool, logger_names: list[str], op
         for lg in opened:
             lg.video(int(run_cfg["num_updates"]) * int(run_cfg["steps_per_update"]), video)
     return 0
+
+
+def _check_resume(args: argparse.Namespace, run_dir: Path, run_cfg: dict) -> None:
+    """``ValueError`` (one line) for a flag given with ``--resume`` that conflicts with the run's
+    ``config.json``: a resume continues the same run, so a different algorithm, seed count,
+    first seed or evaluation setting is refused, never ignored (``--steps`` extends the run)."""
+    have = {"--algo": run_cfg["algo"], "--seeds": len(run_cfg["seeds"]), "--seed": run_cfg["seeds"][0],
+            "--eval-every": run_cfg["eval_every"], "--eval-episodes": run_cfg["eval_episodes"]}
+    given = {"--algo": args.algo, "--seeds": args.seeds, "--seed": args.seed, "--eval-every": args.eval_every,
+             "--eval-episodes": args.eval_episodes}
+    for flag, value in given.items():
+        if value is not None and value != have[flag]:
+            raise ValueError(f"{flag} {_shown(value) if isinstance(value, int) else value} conflicts with the run "
+                             f"in {run_dir} ({flag} {have[flag]}, its config.json); a resume continues that "
+                             f"run: drop {flag}, or train a new run with --out")
 
 
 def _logger_names(values: list[str] | None) -> list[str]:
