@@ -101,7 +101,8 @@ def test_returns_a_task_cannot_produce_are_problems(tmp_path):
         seeds = sub["results"][task]["seeds"]
         if kind == 0:  # a fraction on one grid return
             k, i = rng.choice(list(seeds)), rng.randrange(4)
-            seeds[k]["returns"][i] = float(rng.randrange(int(lo) + 1, int(hi) - 1)) + rng.choice([0.5, 0.25, 0.1])
+            whole = float(rng.randrange(int(lo) + 1, int(hi) - 1))
+            seeds[k]["returns"][i] = whole + rng.choice([0.5, 0.25, 0.1])
             want = (f'$.results["{task}"].seeds["{k}"].returns[{i}]', "not a whole number")
         elif kind == 1:  # every episode of every seed the same (not the floor)
             v = float(rng.randrange(int(lo) + 1, int(hi) + 1))

@@ -134,7 +134,7 @@ def test_a_task_file_with_a_huge_number_spares_the_other_tasks(tmp_path, monkeyp
     monkeypatch.setattr(registry, "tasks_dir", lambda: d)
     registry._load_specs.cache_clear()
     try:
-        for text, ok in [c for c in CASES if not c[1]][:4]:
+        for text, _ in [c for c in CASES if not c[1]][:4]:
             (d / "catmouse-grid-v5.toml").write_text(
                 'id = "catmouse-grid"\nversion = 5\npreview = true\n'
                 'entry_point = "swarm_bench.envs.grid.catmouse:CatMouseGrid"\ndescription = "x"\n'

@@ -101,17 +101,20 @@ def load_submissions(submissions_dir: str | os.PathLike, board: Board) -> tuple[
 def _plausibility(board: Board, data: dict) -> tuple[str, ...]:
     """:func:`.claims.plausibility_flags` of every board task of one submission."""
     results = data.get("results") if isinstance(data.get("results"), dict) else {}
-    return tuple(f for t in board.tasks for f in claims.plausibility_flags(t.id, results.get(t.id), t.return_range))
+    return tuple(f for t in board.tasks
+                 for f in claims.plausibility_flags(t.id, results.get(t.id), t.return_range))
 
 
 def build_outputs(board: Board, submissions: list[scoring.SubmissionInput]) -> dict[str, bytes]:
     """Render every output file in memory: ``{file name: bytes}`` (:data:`OUTPUT_FILES`)."""
     entries = scoring.score_entries(board, submissions)
-    # The plots show ranked entries only: an unverified claim is never drawn above them.
-    ranked = [e for e in entries if e["rank"] is not None]
-    profiles = scoring.performance_profiles(ranked, scoring.profile_taus(ranked))
-    agg_png = plots.plot_aggregate(board.name, ranked)
-    prof_png = plots.plot_profiles(board.name, ranked, profiles)
+    # The plots show ranked entries only: an unverified claim is never drawn above them. A board
+    # that ranks nothing (the practice board pins no entry) shows its claims instead, labelled
+    # "unverified", so a practice build shows the user their own entry (issue 34).
+    shown = [e for e in entries if e["rank"] is not None] or list(entries)
+    profiles = scoring.performance_profiles(shown, scoring.profile_taus(shown))
+    agg_png = plots.plot_aggregate(board.name, shown)
+    prof_png = plots.plot_profiles(board.name, shown, profiles)
     images = {"Aggregate IQM of the normalised score per entry, with 95% stratified bootstrap intervals":
               agg_png,
               "Performance profiles: fraction of seed x task normalised scores above each threshold, "

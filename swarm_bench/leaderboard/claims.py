@@ -100,7 +100,8 @@ def plausibility_flags(task: str, result: Mapping[str, Any], rng: tuple[float, f
     seeds = result.get("seeds") if isinstance(result, Mapping) else None
     if not isinstance(seeds, Mapping):
         return []
-    lists = [e["returns"] for e in seeds.values() if isinstance(e, Mapping) and isinstance(e.get("returns"), list)]
+    lists = [e["returns"] for e in seeds.values()
+             if isinstance(e, Mapping) and isinstance(e.get("returns"), list)]
     values = [float(r) for rets in lists for _, r in _numbers(rets)]
     why = _implausible(values, rng)
     return [f"implausible: {why} (task {task})"] if why is not None else []

@@ -41,6 +41,12 @@ def _render(draw: Callable[[Any], None], width: float, height: float) -> bytes:
     return buf.getvalue()
 
 
+def entry_label(e: Mapping[str, Any]) -> str:
+    """``"1. IPPO"`` for a ranked entry, ``"unverified: Mine"`` for a claim nobody checked."""
+    head = f"{e['rank']}. " if e.get("rank") is not None else "unverified: "
+    return head + plot_label(e["method"]["name"])
+
+
 def plot_aggregate(board_name: str, entries: Sequence[Mapping[str, Any]]) -> bytes:
     """PNG: aggregate IQM of every entry (rank order, top = best) with its 95% interval."""
     n = len(entries)
@@ -57,7 +63,7 @@ def plot_aggregate(board_name: str, entries: Sequence[Mapping[str, Any]]) -> byt
             ax.errorbar([iqm], [y], xerr=[[iqm - lo], [hi - iqm]], fmt="o", capsize=4,
                         color=_TIER_COLOURS.get(e["tier"], "black"))
         ax.set_yticks(range(n))
-        ax.set_yticklabels([f"{e['rank']}. {plot_label(e['method']['name'])}" for e in reversed(entries)])
+        ax.set_yticklabels([entry_label(e) for e in reversed(entries)])
         for x, what in ((0.0, "random"), (1.0, "reference")):
             ax.axvline(x, color="0.6", linestyle="--", linewidth=1)
             ax.text(x, n - 0.45, what, color="0.4", ha="center", va="bottom", fontsize=8)
@@ -82,7 +88,7 @@ def plot_profiles(board_name: str, entries: Sequence[Mapping[str, Any]],
         for e, p in zip(entries, profiles, strict=True):
             # A profile is a step function of tau (fraction strictly above tau): draw it as steps.
             (line,) = ax.plot(p["taus"], p["profile"], drawstyle="steps-post",
-                              label=f"{e['rank']}. {plot_label(e['method']['name'])}")
+                              label=entry_label(e))
             ax.fill_between(p["taus"], p["low"], p["high"], step="post", color=line.get_color(), alpha=0.15,
                             linewidth=0)
         for x in (0.0, 1.0):

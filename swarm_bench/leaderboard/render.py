@@ -102,8 +102,25 @@ def fmt(v: float | None, digits: int = 3) -> str:
     return f"{r:.{digits}f}"
 
 
-def fmt_ci(point: float, ci: Sequence[float]) -> str:
-    """``"0.812 [0.700, 0.905]"``."""
+def no_interval(ci: Sequence[float], n_seeds: int | None) -> str | None:
+    """The note shown instead of a zero-width interval (None when ``ci`` has a width).
+
+    A bootstrap over one seed, or over seeds that all score the same, gives ``[x, x]``:
+    that is no statement of uncertainty, so it is never printed as an interval (issue 34).
+    """
+    if ci[1] > ci[0]:
+        return None
+    if n_seeds is not None and n_seeds < 2:
+        return f"no interval: {n_seeds} seed gives none"
+    seeds = f"{n_seeds} seeds" if n_seeds is not None else "the seeds"
+    return f"no interval: {seeds} scored alike"
+
+
+def fmt_ci(point: float, ci: Sequence[float], n_seeds: int | None = None) -> str:
+    """``"0.812 [0.700, 0.905]"``, or ``"0.812 (no interval: ...)"`` for a zero-width ``ci``."""
+    note = no_interval(ci, n_seeds)
+    if note is not None:
+        return f"{fmt(point)} ({note})"
     return f"{fmt(point)} [{fmt(ci[0])}, {fmt(ci[1])}]"
 
 
@@ -223,8 +240,8 @@ def _markdown_table(head: list[str], entries: Sequence[Mapping[str, Any]],
         method = f"[{name}]({url})" if url else name
         p, ci = _poi(e)
         cells = ["\u2014" if e["rank"] is None else str(e["rank"]), method, escape_markdown(e["tier"]),
-                 fmt_ci(e["aggregate"]["iqm"], e["aggregate"]["ci"]),
-                 *[fmt_ci(e["tasks"][t]["iqm"], e["tasks"][t]["ci"]) for t in task_ids],
+                 fmt_ci(e["aggregate"]["iqm"], e["aggregate"]["ci"], e["n_seeds"]),
+                 *[fmt_ci(e["tasks"][t]["iqm"], e["tasks"][t]["ci"], e["n_seeds"]) for t in task_ids],
                  str(e["env_steps_per_seed"]), str(e["n_seeds"]), "\u2014" if p is None else fmt_ci(p, ci)]
         lines.append("| " + " | ".join(cells) + " |")
     if not entries:
@@ -251,9 +268,13 @@ def _td(text: str, sort: Any = None, cls: str | None = None, raw: bool = False) 
     return f"<td{attrs}>{text if raw else escape_html(text)}</td>"
 
 
-def _ci_cell(point: float | None, ci: Sequence[float] | None) -> str:
+def _ci_cell(point: float | None, ci: Sequence[float] | None, n_seeds: int | None = None) -> str:
     if point is None:
         return _td("\u2014", "", "num")
+    note = no_interval(ci, n_seeds)
+    if note is not None:
+        body = f'{escape_html(fmt(point))} <span class="ci">({escape_html(note)})</span>'
+        return _td(body, repr(float(point)), "num", raw=True)
     lo, hi = escape_html(fmt(ci[0])), escape_html(fmt(ci[1]))
     body = f'{escape_html(fmt(point))} <span class="ci">[{lo}, {hi}]</span>'
     return _td(body, repr(float(point)), "num", raw=True)
@@ -275,8 +296,8 @@ def _row(board: Board, e: Mapping[str, Any]) -> str:
         _td(rank, e["rank"], "num"),
         method,
         _td(f'<span class="tier tier-{escape_html(tier)}">{escape_html(tier)}</span>', tier, raw=True),
-        _ci_cell(e["aggregate"]["iqm"], e["aggregate"]["ci"]),
-        *[_ci_cell(e["tasks"][t]["iqm"], e["tasks"][t]["ci"]) for t in board.task_ids],
+        _ci_cell(e["aggregate"]["iqm"], e["aggregate"]["ci"], e["n_seeds"]),
+        *[_ci_cell(e["tasks"][t]["iqm"], e["tasks"][t]["ci"], e["n_seeds"]) for t in board.task_ids],
         _td(f'{e["env_steps_per_seed"]:,}', e["env_steps_per_seed"], "num"),
         _td(str(e["n_seeds"]), e["n_seeds"], "num"),
         _ci_cell(*_poi(e)),
