@@ -188,3 +188,28 @@ def test_report_draws_the_panel_grid_and_the_aggregates_as_png_svg_pdf(tmp_path)
     assert "| 38.0 s | 15.0 s | 9.0 s |" in md
     assert "1 training session(s) ran a single chunk" in md and "(7.0 s, compile included)" in md
     assert summary["timing"]["compile_s"] == 15.0 and summary["timing"]["one_chunk_sessions"] == 1
+
+
+def test_experiment_figures_share_one_y_scale_say_what_they_show_and_keep_points_off_the_edges():
+    from swarm_bench.experiments.figures import aggregate_figure, aggregate_stats, experiment_curves_figure
+    from swarm_bench.experiments.report import _setting_title
+
+    fig = experiment_curves_figure(_panels(), 2, "t")
+    lims = {ax.get_ylim() for ax in fig.axes}
+    assert len(lims) == 1  # one y-scale for every setting of the experiment
+    (lo, hi), = lims
+    assert lo < -1.0 and hi > 6.0  # every curve, band and reference line of every panel inside
+    own = sample_efficiency_figure(_panels(), ncols=2)  # panels of different tasks: each its own
+    assert len({ax.get_ylim() for ax in own.axes}) == 3
+    title = _setting_title("catmouse-grid-v0", "swarm", "2 agents")
+    assert title == "2 agents\ncatmouse-grid-v0, swarm rules"  # not only "2 agents"
+    # IPPO's IQM at exactly 0 and MAPPO's at 1 (the scripted policies' scores) stay off the edges.
+    scores = {"ippo": np.zeros((3, 2)), "mappo": np.ones((3, 2))}
+    agg = aggregate_stats(scores, n_boot=50)
+    fig = aggregate_figure(agg, "t", 2, {"ippo": 3, "mappo": 1})
+    ax_i, ax_p = fig.axes[:2]
+    x0, x1 = ax_i.get_xlim()
+    assert x0 < 0.0 and x1 > 1.0
+    assert [t.get_text() for t in ax_i.get_yticklabels()] == ["ippo (3 seeds)", "mappo (1 seed)"]
+    p0, p1 = ax_p.get_xlim()
+    assert p0 < 0.0 and p1 > 1.0 and agg["poi"][0]["p"] == 0.0

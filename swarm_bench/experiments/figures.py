@@ -44,9 +44,10 @@ AGG_SEED = 0
 
 
 def experiment_curves_figure(panels: Sequence[Panel], ncols: int, title: str):
-    """The panel grid of one experiment: ``panels`` in reading order, ``ncols`` variants per row."""
+    """The panel grid of one experiment: ``panels`` in reading order, ``ncols`` variants per row,
+    one y-scale for all of them (the settings of one experiment compare at a glance)."""
     return sample_efficiency_figure(panels, title=title, ncols=ncols, ylabel="evaluation team return",
-                                    panel_size=(3.0, 2.3))
+                                    panel_size=(3.0, 2.3), sharey=True)
 
 
 def aggregate_stats(scores: Mapping[str, np.ndarray], n_boot: int = AGG_BOOT, seed: int = AGG_SEED
@@ -81,6 +82,15 @@ def aggregate_stats(scores: Mapping[str, np.ndarray], n_boot: int = AGG_BOOT, se
     return {"iqm": iqm, "poi": poi, "profiles": profiles}
 
 
+def _padded_range(values: Sequence[float], pad: float = 0.08) -> tuple[float, float]:
+    """``(low, high)`` holding every finite value with ``pad`` of the range on each side, so
+    no point or interval end sits on the axis edge."""
+    v = np.asarray([x for x in values if np.isfinite(x)], np.float64)
+    lo, hi = float(v.min()), float(v.max())
+    span = max(hi - lo, 1e-6)
+    return lo - pad * span, hi + pad * span
+
+
 def aggregate_figure(agg: Mapping[str, Any], title: str, n_settings: int, n_seeds: Mapping[str, int]):
     """Three panels of :func:`aggregate_stats`'s result ``agg``: IQM, P(X > Y), profiles.
 
@@ -100,11 +110,14 @@ def aggregate_figure(agg: Mapping[str, Any], title: str, n_settings: int, n_seed
             eb = ax_i.errorbar([r["iqm"]], [y], xerr=[[r["iqm"] - r["ci"][0]], [r["ci"][1] - r["iqm"]]],
                                fmt="o", capsize=3, color=colour[a])
             eb.lines[0].set_gid(f"iqm:{a}")  # the marker (the bars and caps are its interval)
-        ax_i.set_yticks(ys, [f"{a} ({n_seeds[a]})" for a in algos])
+        ax_i.set_yticks(ys, [f"{a} ({n_seeds[a]} seed{'s' if n_seeds[a] != 1 else ''})" for a in algos])
         for x, what in ((0.0, "worse scripted"), (1.0, "better scripted")):
             ax_i.axvline(x, color="0.6", ls=(0, (4, 2)), lw=0.9)
             ax_i.text(x, ys.max() + 0.45, what, color="0.4", ha="center", va="bottom", fontsize=7)
         ax_i.set_ylim(-0.6, ys.max() + 0.9)
+        # Every point, interval end and the 0 / 1 reference lines inside, none on the axis edge.
+        ends = [v for a in algos for v in (*agg["iqm"][a]["ci"], agg["iqm"][a]["iqm"])]
+        ax_i.set_xlim(*_padded_range([*ends, 0.0, 1.0]))
         ax_i.set_xlabel("IQM of normalised score (95% CI)")
         ax_i.set_title(f"aggregate IQM ({n_settings} settings)")
         pairs = agg["poi"]
@@ -119,7 +132,7 @@ def aggregate_figure(agg: Mapping[str, Any], title: str, n_settings: int, n_seed
             ax_p.set_ylim(-0.6, yp.max() + 0.6)
         else:
             ax_p.text(0.5, 0.5, "one algorithm: no pairs", transform=ax_p.transAxes, ha="center", color="0.4")
-        ax_p.set_xlim(0, 1)
+        ax_p.set_xlim(-0.04, 1.04)  # a probability of 0 or 1 stays off the axis edge
         ax_p.set_xlabel("probability of improvement (95% CI)")
         ax_p.set_title("probability of improvement")
         for a in algos:

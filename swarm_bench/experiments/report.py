@@ -174,8 +174,10 @@ def _references(run_dir: Path) -> dict[str, float]:
         return {}
 
 
-def _setting_title(task: str, rules: str, variant: str, several: bool) -> str:
-    return f"{variant}\n{task}, {rules}" if several else variant
+def _setting_title(task: str, rules: str, variant: str) -> str:
+    """A panel's title: the variant, then the task and rule set it ran under (every panel
+    says what it shows, also when the experiment has one task)."""
+    return f"{variant}\n{task}, {rules} rules"
 
 
 def experiment_panels(out: Path, plan: Plan, exp, done: set[str]) -> list:
@@ -198,7 +200,7 @@ def experiment_panels(out: Path, plan: Plan, exp, done: set[str]) -> list:
                 steps, vals = eval_curves(d)
                 curves.append(Curve(a, steps, vals))
                 refs = refs or _references(d)
-            panels.append(Panel(_setting_title(task, rules, v, len(combos) > 1), curves, refs))
+            panels.append(Panel(_setting_title(task, rules, v), curves, refs))
     return panels
 
 

@@ -154,8 +154,8 @@ def _colours(panels: Sequence[Panel]) -> dict[str, str]:
 def draw_panel(ax, panel: Panel, colours: Mapping[str, str], estimator: str = "iqm",
                n_boot: int = CURVE_BOOT) -> dict[str, Any]:
     """Draw ``panel`` on ``ax``: each curve's estimate (line and markers) and interval
-    (band), the reference lines; returns ``{"curves": n drawn, "values": [...]}`` (what
-    the y-limits should hold)."""
+    (band), the reference lines, y-limits holding all of them; returns ``{"curves": n
+    drawn, "values": [...]}`` (the values, references included, the y-limits hold)."""
     drawn, values = 0, []
     for c in panel.curves:
         band = curve_band(c.per_seed, estimator, n_boot=n_boot)
@@ -189,19 +189,32 @@ def draw_panel(ax, panel: Panel, colours: Mapping[str, str], estimator: str = "i
     ax.set_title(panel.title)
     human_steps_axis(ax.xaxis)
     ax.set_xlim(left=0)
-    return {"curves": drawn, "values": values}
+    return {"curves": drawn, "values": values + [np.asarray(refs, np.float64)]}
+
+
+def share_y(axes: Sequence[Any], values: Sequence[np.ndarray]) -> None:
+    """One y-scale for ``axes``: limits holding every value of every panel (a symlog axis
+    on all of them when some value is an outlier), so panels compare at a glance."""
+    linthresh = outlier_linthresh(values)
+    lim = y_limits(values)
+    for ax in axes:
+        ax.set_yscale("symlog", linthresh=linthresh, linscale=4.0) if linthresh else ax.set_yscale("linear")
+        if lim is not None:
+            ax.set_ylim(*lim)
 
 
 def sample_efficiency_figure(panels: Sequence[Panel], *, title: str | None = None, estimator: str = "iqm",
                              ncols: int | None = None, ylabel: str = "team return",
                              xlabel: str = "env steps per seed", panel_size: tuple[float, float] = (3.2, 2.4),
-                             n_boot: int = CURVE_BOOT):
+                             n_boot: int = CURVE_BOOT, sharey: bool = False):
     """A :class:`~matplotlib.figure.Figure` of ``panels`` in a grid of ``ncols`` columns.
 
     Every panel: its curves (``estimator`` over seeds with the 95% interval) and reference
     lines; the y label states the estimator; one legend for the whole figure, below the
-    panels. ``panel_size`` is one panel's (width, height) in inches. The figure's axes
-    are ``fig.axes`` in reading order (unused grid cells are removed).
+    panels. ``panel_size`` is one panel's (width, height) in inches. ``sharey``: one
+    y-scale for all panels (:func:`share_y`; panels of one task's settings), else each
+    panel's own limits (panels of different tasks). The figure's axes are ``fig.axes``
+    in reading order (unused grid cells are removed).
     """
     if estimator not in ESTIMATORS:
         raise ValueError(f"unknown estimator {estimator!r}; choose from {', '.join(ESTIMATORS)}")
@@ -217,8 +230,10 @@ def sample_efficiency_figure(panels: Sequence[Panel], *, title: str | None = Non
         axes = fig.subplots(nrows, ncols, squeeze=False).ravel()
         for ax in axes[n:]:
             ax.remove()
-        for ax, panel in zip(axes, panels, strict=False):
-            draw_panel(ax, panel, colours, estimator, n_boot)
+        drawn = [draw_panel(ax, panel, colours, estimator, n_boot)
+                 for ax, panel in zip(axes, panels, strict=False)]
+        if sharey and n > 1:
+            share_y(axes[:n], [v for d in drawn for v in d["values"]])
         for k, ax in enumerate(axes[:n]):
             if k // ncols == nrows - 1 or k + ncols >= n:
                 ax.set_xlabel(xlabel)
