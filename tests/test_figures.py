@@ -213,3 +213,18 @@ def test_experiment_figures_share_one_y_scale_say_what_they_show_and_keep_points
     assert [t.get_text() for t in ax_i.get_yticklabels()] == ["ippo (3 seeds)", "mappo (1 seed)"]
     p0, p1 = ax_p.get_xlim()
     assert p0 < 0.0 and p1 > 1.0 and agg["poi"][0]["p"] == 0.0
+
+
+def test_leaderboard_plots_are_drawn_in_the_shared_paper_style():
+    import matplotlib
+
+    from swarm_bench.figures.style import PAPER_RC
+    from swarm_bench.leaderboard import plots
+
+    seen = {}
+    plots._render(lambda fig: seen.update({k: matplotlib.rcParams[k] for k in PAPER_RC}), 2.0, 2.0)
+    assert seen == {k: matplotlib.rcParams.validate[k](v) for k, v in PAPER_RC.items()}
+    entry = {"rank": 1, "tier": "baseline", "method": {"name": "IPPO"},
+             "aggregate": {"iqm": 0.4, "ci": [0.2, 0.6]}}
+    png = plots.plot_aggregate("swarm-300k", [entry])
+    assert png[:8] == b"\x89PNG\r\n\x1a\n" and png == plots.plot_aggregate("swarm-300k", [entry])

@@ -1,9 +1,10 @@
 """Leaderboard plots as deterministic PNG bytes (matplotlib Agg, no pyplot, no global backend).
 
-Determinism: matplotlib's default style (ignores any user matplotlibrc), fixed figure
-size and dpi, ``metadata={"Software": None}`` (no version string in the file) and a
-fixed ``svg.hashsalt``; the same entries give byte-identical PNGs on the same
-matplotlib / FreeType build.
+Style and determinism: the shared paper style of every swarm-bench figure
+(:func:`swarm_bench.figures.style.paper_style`: matplotlib's defaults underneath, so any
+user matplotlibrc is ignored, the colour-blind-safe palette, a fixed ``svg.hashsalt``),
+fixed figure size and dpi and ``metadata={"Software": None}`` (no version string in the
+file); the same entries give byte-identical PNGs on the same matplotlib / FreeType build.
 """
 
 from __future__ import annotations
@@ -25,14 +26,12 @@ def plot_label(name: str) -> str:
 
 
 def _render(draw: Callable[[Any], None], width: float, height: float) -> bytes:
-    import matplotlib
     from matplotlib.backends.backend_agg import FigureCanvasAgg
     from matplotlib.figure import Figure
 
-    with matplotlib.rc_context():
-        matplotlib.rcdefaults()
-        matplotlib.rcParams["svg.hashsalt"] = "swarm-bench"
-        matplotlib.rcParams["text.usetex"] = False
+    from swarm_bench.figures.style import paper_style
+
+    with paper_style():  # the style of the learning curves and experiment figures
         fig = Figure(figsize=(width, height), dpi=100)
         FigureCanvasAgg(fig)
         draw(fig)
