@@ -21,7 +21,7 @@ _COMMANDS = {
     "bench": ("swarm_bench.cli.bench", "measure env-steps/s of a task per batch size"),
     "train": ("swarm_bench.cli.train", "train a baseline on a task"),
     "eval": ("swarm_bench.cli.eval", "evaluate a run directory or a scripted policy"),
-    "render": ("swarm_bench.cli.render", "write a video, GIF or PNG strip of a trained or scripted policy"),
+    "render": ("swarm_bench.cli.render", "write a video (MP4, GIF) or a still (PNG, SVG, PDF) of a trained or scripted policy"),
     "curves": ("swarm_bench.cli.curves", "draw the evaluation curves of several runs in one figure"),
     "experiment": ("swarm_bench.cli.experiment", "run and report experiment grids (experiments/*.toml)"),
     "leaderboard": ("swarm_bench.cli.leaderboard", "validate, submit, verify and build leaderboard entries"),
