@@ -111,6 +111,34 @@ def test_override_eval_bad_settings(local_run, override, match):
         run_mod.write_run_eval(local_run, episodes=2, overrides=dict([override.split("=")]))
 
 
+def test_override_eval_reads_config_json_once(local_run, monkeypatch):
+    """eval --override reads the run's config.json once and hands it down (issue 35: it was read
+    by the override typing, the evaluation and the transfer loader in turn)."""
+    from pathlib import Path
+
+    reads = []
+    real = Path.read_text
+    monkeypatch.setattr(Path, "read_text", lambda self, *a, **k: (reads.append(self.name), real(self, *a, **k))[1])
+    with pytest.raises(ValueError, match="action space"):  # refused after the run is built, before any episode
+        run_mod.write_run_eval(local_run, episodes=2, overrides={"action_mode": "heading"})
+    assert reads.count("config.json") == 1, reads
+
+
+def test_a_new_run_resolves_its_task_once(tmp_path, monkeypatch):
+    """prepare_run -> split_overrides -> new_run -> make_run_config used to enter registry.resolve three times."""
+    from swarm_bench import registry
+    from swarm_bench.baselines import create_run
+
+    calls = []
+    real = registry.resolve
+    counting = lambda task_id: (calls.append(task_id), real(task_id))[1]
+    monkeypatch.setattr(registry, "resolve", counting)
+    monkeypatch.setattr(create_run, "resolve", counting)
+    create_run.prepare_run("catmouse-swarm", {**LOCAL, **TINY}, seeds=(0,), total_steps=8, eval_episodes=0,
+                           out=tmp_path / "r")
+    assert calls == ["catmouse-swarm"]
+
+
 def test_override_eval_refuses_size_dependent_policies(tmp_path):
     dense = _make_run(tmp_path / "dense", "catmouse-continuous-v0", {"n_cats": 2, "n_mice": 1},
                       checkpoint=False)
