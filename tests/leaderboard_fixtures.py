@@ -13,7 +13,7 @@ from pathlib import Path
 
 import numpy as np
 
-from swarm_bench.leaderboard.board import Pin, content_digest, load_board, pin_toml
+from swarm_bench.leaderboard.board import Pin, content_digest, load_board, pin_toml, pins_digest
 
 TASKS = (("catmouse-grid-v0", -20.0, 80.0), ("lumberjacks-grid-v0", -150.0, 50.0))
 #: Every synthetic task's return_range (the board's tasks are fictitious: config hash 0123456789ab).
@@ -39,6 +39,7 @@ def write_board(root: Path, pins: tuple[Pin, ...] = ()) -> Path:
                   "[tasks.reference]", f"random = {rnd}", f"reference = {ref}", 'reference_name = "ippo"']
     # The digest of version 1 is recorded, as on a real board (build refuses it otherwise).
     digest = content_digest(tomllib.loads("\n".join(lines) + "\n"))
+    lines.insert(0, f'pins_digest = "{pins_digest(tuple(pins))}"')  # as a real board records its pins
     lines += [pin_toml(p) for p in pins]
     lines += ["[[versions]]", "version = 1", f'digest = "{digest}"']
     path = root / "boards" / f"{BOARD_NAME}.toml"

@@ -239,23 +239,32 @@ def test_tiers_come_only_from_board_pins(tmp_path):
     F.write_submission(subs, "20260105_none", F.submission("n", "N", F.seed_returns(0.3, 7)))
     F.write_submission(subs, "20260106_broken", F.submission("b", "B", F.seed_returns(0.4, 8)))
     (subs / "20260106_broken" / "verification.json").write_text("{not json")
-    # A pinned entry whose submission.json was edited afterwards loses the tier ...
-    (edited / "submission.json").write_bytes((edited / "submission.json").read_bytes() + b"\n")
-    # ... and so does one whose verification record was replaced (even by a "verified" one).
-    (swapped / "verification.json").write_text((swapped / "verification.json").read_text() + " ")
     other = F.submission("o", "O", F.seed_returns(0.9, 9))
     other["board"] = "another-board"
     F.write_submission(subs, "20260109_other", other)
+    # A pinned entry whose submission.json gained one trailing newline, or whose verification
+    # record was replaced (even by a "verified" one), is a board that disagrees with the tree:
+    # build refuses (it used to demote the entry and re-rank the board with one note line).
+    sub_bytes = (edited / "submission.json").read_bytes()
+    ver_text = (swapped / "verification.json").read_text()
+    (edited / "submission.json").write_bytes(sub_bytes + b"\n")
+    (swapped / "verification.json").write_text(ver_text + " ")
+    with pytest.raises(ValueError) as exc:
+        build.load_submissions(subs, board)
+    msg = str(exc.value)
+    assert msg.startswith("2 submission folder(s) cannot be built")
+    assert "20260107_edited: pinned as verified" in msg and "no longer a verified" in msg
+    assert "20260108_swapped: pinned as verified" in msg and "verification.json sha256" in msg
+    (edited / "submission.json").write_bytes(sub_bytes)
+    (swapped / "verification.json").write_text(ver_text)
     loaded, notes = build.load_submissions(subs, board)
     tiers = {s.folder: s.tier for s in loaded}
     assert tiers == {"20260101_base": "baseline", "20260102_ver": "verified", "20260103_self": "reported",
                      "20260104_failed": "reported", "20260105_none": "reported",
-                     "20260106_broken": "reported", "20260107_edited": "reported",
-                     "20260108_swapped": "reported"}
+                     "20260106_broken": "reported", "20260107_edited": "verified",
+                     "20260108_swapped": "verified"}
     assert any("20260109_other" in n and "skipped" in n for n in notes)
     assert any("20260103_self" in n and "not accepted from a submitter" in n for n in notes)
-    assert any("20260107_edited" in n and "no longer a verified" in n for n in notes)
-    assert any("20260108_swapped" in n and "verification.json sha256" in n for n in notes)
     # A verification record alone never grants a tier, whatever it says.
     raw = b'{"a": 1}'
     v = json.dumps({"format": scoring.VERIFICATION_FORMAT, "status": "verified",
@@ -287,6 +296,12 @@ def _inflated_probe_site(tmp_path):
 def test_inflated_claims_never_rank_above_pinned_entries(tmp_path):
     board_path, subs = _inflated_probe_site(tmp_path)
     out = tmp_path / "out"
+    # The tampered baseline still carries its pin: the board and the tree disagree, build refuses.
+    with pytest.raises(ValueError, match="20260102_honest: pinned as baseline"):
+        _run_build(subs, out, board_path)
+    assert not out.exists()
+    # The maintainers drop that pin (pins_digest updated with it): the edited entry is a claim.
+    board_path = F.write_board(tmp_path, (F.pin_of(subs / "20260101_base", "baseline"),))
     assert _run_build(subs, out, board_path) == 0
     data = json.loads((out / "leaderboard.json").read_text())
     assert [(e["folder"], e["rank"], e["tier"]) for e in data["entries"]] == [
@@ -307,7 +322,8 @@ def test_inflated_claims_never_rank_above_pinned_entries(tmp_path):
     rows = list(csv.reader(io.StringIO((out / "leaderboard.csv").read_text())))
     assert (rows[1][0], rows[1][1]) == ("1", "20260101_base")
     assert {r[1]: (r[0], r[-1][:10]) for r in rows[2:]} == {
-        "20260102_honest": ("", ""), "20260103_claim": ("", "implausibl"), "20260104_copy": ("", "duplicate:")}
+        "20260102_honest": ("", ""), "20260103_claim": ("", "implausibl"),
+        "20260104_copy": ("", "duplicate:")}
     # 500.0 on every episode of every seed is no evaluation of random starts: flagged as such.
     assert apart["20260103_claim"]["flags"][0].startswith("implausible: all 100 returns")
 

@@ -11,6 +11,7 @@ import copy
 import hashlib
 import json
 import os
+import tomllib
 from pathlib import Path
 
 import numpy as np
@@ -42,9 +43,16 @@ def board_text(name: str = "test-board", min_seeds: int = 2, episodes: int = EPI
         f'return_range = {list(RANGES.get(t, (-1000.0, 1000.0)))}\n'
         f'[tasks.reference]\nrandom = -5.0\nreference = {reference}\nreference_name = "ippo"\n'
         for t, h in hashes.items())
-    return (f'name = "{name}"\nversion = 1\ndescription = "test"\nmetric = "team_return"\n'
+    text = (f'name = "{name}"\nversion = 1\ndescription = "test"\nmetric = "team_return"\n'
             f'min_seeds = {min_seeds}\nswarm_bench_versions = ["{swarm_bench.__version__}"]\n{extra}'
             f'[protocol]\nepisodes_per_seed = {episodes}\neval_seed = 0\nverify_tolerance = 1e-3\n{tasks}')
+    # Recorded like a real board's (validate checks the board's own digests too).
+    try:
+        board = board_mod.parse_board(tomllib.loads(text))
+    except (ValueError, tomllib.TOMLDecodeError):
+        return text  # a deliberately broken board: left as it is
+    return (f'pins_digest = "{board_mod.pins_digest(board.pins)}"\n' + text
+            + f'\n[[versions]]\nversion = 1\ndigest = "{board.digest}"\n')
 
 
 def write_board(tmp_path: Path, **kw) -> board_mod.Board:

@@ -73,7 +73,13 @@ def test_honest_submission_verifies(made, tmp_path):
     assert hlo <= want <= hhi
     assert task["heldout"]["consistent_with_claim"] == (hlo <= hi and lo <= hhi)
     assert rec["status"] == ("verified" if task["heldout"]["consistent_with_claim"] else "failed")
-    on_disk = json.loads((folder / "verification.json").read_text())
+    from swarm_bench.leaderboard.validate import validate_submission
+    from swarm_bench.leaderboard.verify import verification_path
+
+    # The record is written beside the folder, never into it: the folder still validates (issue 34).
+    assert not (folder / "verification.json").exists()
+    assert validate_submission(folder, made[1]) == []
+    on_disk = json.loads(verification_path(folder).read_text())
     raw = (folder / "submission.json").read_bytes()
     assert on_disk["submission_sha256"] == hashlib.sha256(raw).hexdigest()
     assert on_disk["format"] == "swarm-bench-verification-v1"

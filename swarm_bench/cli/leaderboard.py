@@ -68,6 +68,9 @@ def _add_verify(p: argparse.ArgumentParser) -> None:
                    help="also re-train package baselines from scratch and compare (slow)")
     p.add_argument("--batch-size", type=int, default=None,
                    help="at most this many evaluation episodes in parallel (default: all of one seed)")
+    p.add_argument("--out", default=None, metavar="FILE",
+                   help="where to write the record (default: <SUBMISSION>.verification.json beside the "
+                        "folder; never inside it, so the folder still validates)")
 
 
 def _add_build(p: argparse.ArgumentParser) -> None:
@@ -118,7 +121,7 @@ def _run_verify(args: argparse.Namespace) -> int:
     from pathlib import Path
 
     from swarm_bench.leaderboard.board import load_board
-    from swarm_bench.leaderboard.verify import verified_pin_toml, verify_submission
+    from swarm_bench.leaderboard.verify import verification_path, verified_pin_toml, verify_submission
 
     secret = None
     if not args.public_only:
@@ -127,7 +130,9 @@ def _run_verify(args: argparse.Namespace) -> int:
             raise ValueError(f"held-out verification needs the maintainers' secret in {SECRET_ENV}; "
                              "set it, or pass --public-only for a public-keys-only check")
     board = load_board(args.board) if args.board else None
-    rec = verify_submission(args.path, board, secret=secret, retrain=args.retrain, batch_size=args.batch_size)
+    out = Path(args.out) if args.out else verification_path(args.path)
+    rec = verify_submission(args.path, board, secret=secret, retrain=args.retrain, batch_size=args.batch_size,
+                            out=out)
     for task_id, t in rec["tasks"].items():
         line = f"{task_id}: public {'ok' if t['public']['ok'] else 'MISMATCH'}"
         if "heldout" in t:
@@ -138,11 +143,11 @@ def _run_verify(args: argparse.Namespace) -> int:
         print(line)
     for f in rec["flags"]:
         print(f"FLAG {f}")
-    print(f"status: {rec['status']} -> {Path(args.path) / 'verification.json'}")
+    print(f"status: {rec['status']} -> {out} (written beside the submission, not into it)")
     if rec["status"] == "verified":
-        print("the record grants nothing by itself; to publish the entry as verified, add this table to "
-              f"the board file ({rec['board']}.toml) and commit both:\n{verified_pin_toml(args.path)}",
-              end="")
+        print(f"the record grants nothing by itself; to publish the entry as verified, copy it to "
+              f"{Path(args.path) / 'verification.json'}, add this table to the board file "
+              f"({rec['board']}.toml) and commit all three:\n{verified_pin_toml(args.path, out)}", end="")
     return 0 if rec["status"] in ("verified", "public-only") else 1
 
 

@@ -116,6 +116,8 @@ class Board:
     #: in its ``[[versions]]`` tables (:func:`check_digest`).
     digest: str = ""
     recorded: tuple[tuple[int, str], ...] = ()
+    #: The board's ``pins_digest`` key: sha256 of its ``[[pinned]]`` tables (:func:`pins_digest`).
+    pins_recorded: str | None = None
 
     @property
     def baseline_submissions(self) -> tuple[str, ...]:
@@ -161,18 +163,25 @@ def repo_root() -> Path | None:
 def boards_dir() -> Path:
     """Folder of the board TOML files; ``ValueError`` if none.
 
-    A source checkout (editable install) reads ``<repo>/leaderboard/boards``; an installed
-    wheel reads the copy it ships as package data (``swarm_bench/boards``), so
-    ``swarm-bench leaderboard validate`` works from any directory.
+    **One rule for every shipped data folder** (boards here, task files in
+    :func:`swarm_bench.resources.tasks_dir`): a command reads the data of the swarm-bench
+    that runs it. An installed wheel reads the copy it ships as package data
+    (``swarm_bench/boards``); a source checkout (editable install) reads its own
+    ``<repo>/leaderboard/boards``. A checkout's edited board is therefore used only by the
+    checkout's own (editable) install; under a wheel, reinstall or pass the board's path.
+    ``validate``, ``verify`` and ``build`` all resolve names here (``build`` used to prefer
+    a board beside the submissions folder, so the two ranked by different boards; it now
+    only notes when that file differs).
     """
-    checkout = Path(__file__).resolve().parents[2] / "leaderboard" / "boards"
-    if checkout.is_dir():
-        return checkout
     shipped = Path(__file__).resolve().parents[1] / "boards"
     if shipped.is_dir():
         return shipped
+    checkout = Path(__file__).resolve().parents[2] / "leaderboard" / "boards"
+    if checkout.is_dir():
+        return checkout
     raise ValueError("this swarm-bench installation ships no leaderboard boards: reinstall it from your "
-                     "clone (pip install --force-reinstall --no-deps .), or give the path of a board .toml file")
+                     "clone (pip install --force-reinstall --no-deps .), or give the path of a board .toml "
+                     "file")
 
 
 def submissions_dir() -> Path:
@@ -223,7 +232,7 @@ def load_board(path_or_name: str | os.PathLike) -> Board:
 
 _TOP_REQUIRED = ("name", "version", "description", "metric", "min_seeds", "swarm_bench_versions",
                  "protocol", "tasks")
-_TOP_OPTIONAL = ("metric_doc", "pinned", "versions")
+_TOP_OPTIONAL = ("metric_doc", "pinned", "versions", "pins_digest")
 _PIN_REQUIRED = ("folder", "tier", "submission_sha256")
 _PIN_OPTIONAL = ("verification_sha256",)
 _PROTOCOL_KEYS = ("episodes_per_seed", "eval_seed", "verify_tolerance")
@@ -231,7 +240,7 @@ _TASK_KEYS = ("id", "config_hash", "env_steps", "reference", "return_range")
 _VERSION_KEYS = ("version", "digest")
 #: Keys left out of a board's content digest: pins grant tiers but change no score, and the
 #: digest records cannot hash themselves.
-_NOT_DIGESTED = ("pinned", "versions")
+_NOT_DIGESTED = ("pinned", "versions", "pins_digest")
 _REFERENCE_KEYS = ("random", "reference", "reference_name")
 
 
@@ -349,6 +358,8 @@ def parse_board(raw: dict[str, Any], source: str = "<board>") -> Board:
         source=source,
         digest=content_digest(raw),
         recorded=_parse_versions(raw.get("versions", []), w),
+        pins_recorded=(_str(raw["pins_digest"], w("pins_digest"), SHA256_RE,
+                            "sha256 (64 lowercase hex digits)") if "pins_digest" in raw else None),
     )
 
 
@@ -358,6 +369,16 @@ def content_digest(raw: dict[str, Any]) -> str:
     body = {k: v for k, v in raw.items() if k not in _NOT_DIGESTED}
     text = json.dumps(body, sort_keys=True, separators=(",", ":"), ensure_ascii=True, allow_nan=False)
     return hashlib.sha256(text.encode("ascii")).hexdigest()
+
+
+def pins_digest(pins: tuple[Pin, ...]) -> str:
+    """sha256 (hex) of a board's pins: canonical JSON of every pin's four fields, in folder order.
+
+    Recorded in the board as ``pins_digest``, so a changed hex digit of a pin, or a pin
+    removed, is a refused board (:func:`check_digest`), never a silently demoted baseline.
+    """
+    rows = sorted([p.folder, p.tier, p.submission_sha256, p.verification_sha256] for p in pins)
+    return hashlib.sha256(json.dumps(rows, separators=(",", ":")).encode("ascii")).hexdigest()
 
 
 def _parse_versions(raw: Any, w) -> tuple[tuple[int, str], ...]:
@@ -396,6 +417,13 @@ def check_digest(board: Board) -> None:
                          f"{recorded[board.version]}): a change of tasks, budgets, protocol, references or "
                          f"ranges re-ranks every entry, so bump `version` to {max(recorded) + 1} and add "
                          "its [[versions]] table, or undo the change")
+    got = pins_digest(board.pins)
+    if (board.pins or board.pins_recorded is not None) and board.pins_recorded != got:
+        what = "records none" if board.pins_recorded is None else f"records {board.pins_recorded}"
+        raise ValueError(f"board {board.name} ({board.source}): its [[pinned]] tables hash to {got}, but "
+                         f"its pins_digest {what}: a pin was changed or removed since the maintainers "
+                         f"recorded them; restore the pins, or (a maintainer, on purpose) set "
+                         f'pins_digest = "{got}"')
     if board.version != max(recorded):
         raise ValueError(f"board {board.name} ({board.source}) is at version {board.version}, but version "
                          f"{max(recorded)} is recorded: a version never goes back; restore the newer content")
@@ -455,6 +483,38 @@ def _installed_hash(task_id: str) -> str | None:
 
 
 _HASH_CACHE: dict[str, str | None] = {}
+
+
+def board_problems(board: Board) -> list[str]:
+    """Everything wrong with ``board`` itself, one line each: its recorded digests
+    (:func:`check_digest`: content and pins) and the installed tasks (:func:`check_installed_hashes`).
+
+    ``validate`` and ``verify`` run this as ``build`` does, so all three judge by the same board.
+    The digests are required of the installation's own boards (:func:`boards_dir`) and of any
+    board that records them; a draft board given by path that records none (a maintainer's
+    local board, a test's) is held to them by ``build`` only. Cached per board content.
+    """
+    key = (board.source, board.digest, pins_digest(board.pins), board.pins_recorded, board.recorded)
+    if key not in _BOARD_CACHE:
+        out = []
+        if _installed(board) or board.recorded or board.pins_recorded is not None:
+            try:
+                check_digest(board)
+            except ValueError as exc:
+                out.append(str(exc))
+        out += check_installed_hashes(board)
+        _BOARD_CACHE[key] = out
+    return list(_BOARD_CACHE[key])
+
+
+_BOARD_CACHE: dict[tuple, list[str]] = {}
+
+
+def _installed(board: Board) -> bool:
+    try:
+        return Path(board.source).resolve().parent == boards_dir().resolve()
+    except (OSError, ValueError):
+        return False
 
 
 def check_installed_hashes(board: Board) -> list[str]:

@@ -60,6 +60,12 @@ def _load_one(d: Path, board: Board) -> tuple[scoring.SubmissionInput | None, li
         return None, [f"{d.name}: skipped (board {data.get('board')!r}, not {board.name!r})"]
     ver = _read_bounded(d, "verification.json")
     tier, findings = trust.check_pin(d.name, board, raw, ver)
+    if board.pin(d.name) is not None and findings:
+        # A pinned entry whose files no longer hash to its pin: the board and the tree disagree
+        # (one changed byte, a trailing newline). Demoting it would re-rank the board silently.
+        raise ValueError(f"{d}: pinned as {board.pin(d.name).tier} by board {board.name}, but "
+                         + "; ".join(f"{f.where} {f.problem}" for f in findings)
+                         + "; restore the pinned files (git checkout) or update the pin on purpose")
     notes = [f"{d.name}: {f.where} {f.problem} (tier {tier})" for f in findings]
     return scoring.SubmissionInput(folder=d.name, data=data, tier=tier), notes
 
@@ -88,6 +94,10 @@ def load_submissions(submissions_dir: str | os.PathLike, board: Board) -> tuple[
         notes += more
         if sub is not None:
             subs.append(sub)
+    present = {d.name for d in root.iterdir() if d.is_dir()}
+    errors += [f"{root / p.folder}: pinned as {p.tier} by board {board.name} but missing; restore the "
+               "folder, or remove its pin (and update pins_digest) on purpose" for p in board.pins
+               if p.folder not in present]
     if errors:
         raise ValueError(f"{len(errors)} submission folder(s) cannot be built (fix them, or check them "
                          "with 'swarm-bench leaderboard validate'):\n  " + "\n  ".join(errors))
@@ -139,12 +149,30 @@ def write_outputs(out_dir: str | os.PathLike, outputs: dict[str, bytes]) -> None
         os.chmod(out / name, 0o644)
 
 
-def _resolve_board(spec: str, submissions_dir: Path) -> Board:
+def _resolve_board(spec: str, submissions_dir: Path) -> tuple[Board, list[str]]:
+    """The board ``spec`` names, by the one rule of :func:`.board.boards_dir`, and notes.
+
+    A name is looked up where ``validate`` and ``verify`` look it up (the running
+    swarm-bench's own boards); a ``.toml`` path is read from that path. A board file of that
+    name beside the submissions folder that differs from the one used is named in a note
+    (it used to be preferred, so ``build`` and ``validate`` ranked by different boards).
+    """
     text = str(spec)
     if text.endswith(".toml") or "/" in text or os.sep in text:
-        return board_mod.load_board(text)
+        return board_mod.load_board(text), []
+    board = board_mod.load_board(text)
     beside = submissions_dir.parent / "boards" / f"{text}.toml"
-    return board_mod.load_board(beside if beside.is_file() else text)
+    notes = []
+    if beside.is_file() and beside.resolve() != Path(board.source).resolve():
+        try:
+            other = board_mod.load_board(beside)
+        except ValueError as exc:
+            other, why = None, str(exc)
+        if other is None or (other.digest, other.pins) != (board.digest, board.pins):
+            notes.append(f"note: {beside} differs from the board used ({board.source}"
+                         + (f"; {why}" if other is None else "") + "): boards are read from the installed "
+                         "swarm-bench (reinstall it from this checkout), or pass --board PATH")
+    return board, notes
 
 
 def _default_root() -> Path:
@@ -178,6 +206,6 @@ def build_site(submissions_dir: str | os.PathLike | None = None, out_dir: str | 
     root = _default_root()
     subs_dir = Path(submissions_dir) if submissions_dir else root / "leaderboard" / "submissions"
     out = Path(out_dir) if out_dir else root / "site"
-    resolved = _resolve_board(board or DEFAULT_BOARD, subs_dir)
+    resolved, board_notes = _resolve_board(board or DEFAULT_BOARD, subs_dir)
     n, notes = build(subs_dir, out, resolved)
-    return resolved, out, n, notes
+    return resolved, out, n, board_notes + notes

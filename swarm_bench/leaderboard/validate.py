@@ -50,6 +50,7 @@ from swarm_bench.leaderboard import schema as schema_mod
 from swarm_bench.leaderboard.board import (
     SUBMISSION_DIR_RE,
     Board,
+    board_problems,
     installed_config_hash,
     load_board,
 )
@@ -299,6 +300,9 @@ def validate_submission(path: str | os.PathLike, board: Board | None = None,
                       f"set board to {board.name!r} (or validate against the board it names)")
             board = None
         if board is not None:
+            for msg in board_problems(board):  # the board itself: digests and installed tasks
+                probs.add("$.board", msg, "fix the board file or the installation as the message says "
+                          "(a maintainer's job: the board is the maintainers' file)")
             _check_against_board(sub, board, root, slug, scan, probs, referenced)
             if trust:
                 _check_trust(root, board, scan, probs)

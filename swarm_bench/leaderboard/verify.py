@@ -32,7 +32,12 @@ registered ``architecture``:
    retrained mean lies inside the public interval (and the per-seed difference, which
    is zero up to reassociation on the device class the submission was made on).
 
-Writes ``verification.json`` (atomically) into the submission folder. The record grants
+Writes the record (atomically) *beside* the submission folder, as
+``<folder>.verification.json`` (:func:`verification_path`; ``--out`` names another file),
+never into it: a ``verification.json`` inside a folder is accepted only where the board pins
+it, so the record written into the folder made the next ``validate`` of that very folder fail
+(issue 34). To publish, a maintainer copies the record into the folder as
+``verification.json`` and pins both files in the board (the command prints how). The record grants
 no tier by itself (anyone can write such a file): a maintainer who ran it with the
 secret pins the folder in the board file (``[[pinned]]``, tier ``verified``, the sha256
 of both files), and only that pin makes ``build`` publish the entry as verified; the
@@ -212,9 +217,18 @@ def verify_task(root: Path, task_id: str, task: dict[str, Any], board, secret: s
     return rec
 
 
+def verification_path(folder: str | os.PathLike) -> Path:
+    """Where ``verify`` writes the record of submission folder ``folder``: beside it, not in it."""
+    root = Path(folder)
+    return root.parent / f"{root.name}.verification.json"
+
+
 def verify_submission(path: str | os.PathLike, board=None, secret: str | None = None,
-                      retrain: bool = False, batch_size: int | None = None) -> dict[str, Any]:
-    """Verify a submission folder and write its ``verification.json``; returns the record.
+                      retrain: bool = False, batch_size: int | None = None,
+                      out: str | os.PathLike | None = None) -> dict[str, Any]:
+    """Verify a submission folder and write its record to ``out`` (default :func:`verification_path`).
+
+    Returns the record. The submission folder itself is never written.
 
     ``secret=None`` skips the held-out evaluation (status ``public-only``). Raises
     ``ValueError`` when the submission does not validate (run ``validate`` first).
@@ -225,7 +239,7 @@ def verify_submission(path: str | os.PathLike, board=None, secret: str | None = 
     from swarm_bench.baselines.run import device_description
     from swarm_bench.core.bounded import UnsafeFile
     from swarm_bench.core.io import atomic_write_json
-    from swarm_bench.leaderboard.board import load_board
+    from swarm_bench.leaderboard.board import board_problems, load_board
     from swarm_bench.leaderboard.files import read_file
     from swarm_bench.leaderboard.jsonparse import parse_json_strict
     from swarm_bench.leaderboard.problems import Problems
@@ -242,6 +256,9 @@ def verify_submission(path: str | os.PathLike, board=None, secret: str | None = 
     if not ok or not isinstance(sub, dict):
         raise ValueError(f"{root}/submission.json is not valid JSON; run 'swarm-bench leaderboard validate'")
     board = board or load_board(sub.get("board", ""))
+    bad_board = board_problems(board)  # the digests build checks, and the installed tasks' hashes
+    if bad_board:
+        raise ValueError(f"board {board.name} cannot be verified against: {bad_board[0]}")
     problems = validate_submission(root, board, trust=False)  # the record is rewritten below
     if problems:
         raise ValueError(f"{root} does not validate ({len(problems)} problem(s), first: "
@@ -270,14 +287,25 @@ def verify_submission(path: str | os.PathLike, board=None, secret: str | None = 
             rec["status"] = "failed"
         else:
             rec["status"] = "verified" if secret is not None else "public-only"
-    atomic_write_json(root / "verification.json", rec, indent=1)
+    atomic_write_json(Path(out) if out is not None else verification_path(root), rec, indent=1)
     return rec
 
 
-def verified_pin_toml(path: str | os.PathLike) -> str:
-    """The board ``[[pinned]]`` table (tier ``verified``) of a verified submission folder's current files."""
+def verified_pin_toml(path: str | os.PathLike, record: str | os.PathLike | None = None) -> str:
+    """The board ``[[pinned]]`` table (tier ``verified``) of a verified submission folder.
+
+    ``record``: the verification record to pin (default: the folder's own
+    ``verification.json`` when it has one, else :func:`verification_path`); it must be copied
+    into the folder as ``verification.json`` byte for byte, which the pin's digest then covers.
+    """
+    from swarm_bench.core.bounded import read_bounded
     from swarm_bench.leaderboard.board import Pin, pin_toml
+    from swarm_bench.leaderboard.files import MAX_SUBMISSION_BYTES, MAX_VERIFICATION_BYTES
 
     root = Path(path)
-    digest = lambda name: hashlib.sha256((root / name).read_bytes()).hexdigest()
-    return pin_toml(Pin(root.name, "verified", digest("submission.json"), digest("verification.json")))
+    if record is None:
+        inside = root / "verification.json"
+        record = inside if inside.is_file() else verification_path(root)
+    sub = hashlib.sha256(read_bounded(root / "submission.json", MAX_SUBMISSION_BYTES)).hexdigest()
+    ver = hashlib.sha256(read_bounded(record, MAX_VERIFICATION_BYTES)).hexdigest()
+    return pin_toml(Pin(root.name, "verified", sub, ver))
