@@ -33,7 +33,12 @@ from swarm_bench.benchmarks.bench_vs_mpe import _import_simple_tag, _timeit, sta
 from swarm_bench.core.locality import locality_info
 from swarm_bench.core.wrappers import AutoReset, Batched
 from swarm_bench.envs.catmouse_continuous import mice
-from swarm_bench.envs.catmouse_continuous.contact import warp_contacts_per_env, warp_data
+from swarm_bench.envs.catmouse_continuous.contact import (
+    PHYSICS_INFO,
+    warp_contacts_per_env,
+    warp_data,
+    warp_quiet,
+)
 from swarm_bench.envs.catmouse_continuous.soundness import measure
 
 #: (cats, mice) -> (arena side used for v1, batches tried). 64 + 32 needs a 6 m arena to pass
@@ -62,10 +67,10 @@ def v1(n: int, m: int, impl: str, batch: int, **kw):
                             warp_max_envs=batch, **kw)
 
 
-def env_rate(env, batch: int, steps: int, reps: int, autoreset: bool = True, compact: bool = True) -> float:
-    """Env-steps/s of ``Batched(AutoReset(env), batch)`` under random actions (outputs consumed);
-    ``compact=False``: ``vmap(AutoReset(env).step)`` (a full reset evaluated every step);
-    ``autoreset=False``: the bare ``vmap(env.step)``."""
+def _roll(env, batch: int, steps: int, autoreset: bool = True, compact: bool = True):
+    """``(jitted roll(state, key), state)``: ``steps`` batched steps under uniform random actions,
+    every observation, reward and the components summed, and v1's physics counters
+    (``contact.PHYSICS_INFO``, where the env reports them) summed over envs and steps."""
     if autoreset:
         benv = Batched(AutoReset(env), batch, compact=compact)
         state, _ = jax.jit(benv.reset)(jax.random.key(0))
@@ -76,15 +81,37 @@ def env_rate(env, batch: int, steps: int, reps: int, autoreset: bool = True, com
     lo, hi = float(env.action_space.low[0]), float(env.action_space.high[0])
     shape = (batch, *env.action_shape)
 
+    names = [k for k in PHYSICS_INFO if k in jax.eval_shape(step, state, jnp.zeros(shape))[1].info]
+
     @jax.jit
     def roll(state, key):
         def body(carry, k):
-            s, acc = carry
+            s, acc, counts = carry
             s, ts = step(s, jax.random.uniform(k, shape, minval=lo, maxval=hi))
-            return (s, acc + jnp.sum(ts.obs) + jnp.sum(ts.reward) + jnp.sum(ts.info["components"])), None
-        return jax.lax.scan(body, (state, jnp.float32(0)), jax.random.split(key, steps))[0]
+            counts = counts + jnp.stack([jnp.sum(ts.info[k]) for k in names]) if names else counts
+            return (s, acc + jnp.sum(ts.obs) + jnp.sum(ts.reward) + jnp.sum(ts.info["components"]),
+                    counts), None
+        init = (state, jnp.float32(0), jnp.zeros((len(names),), jnp.int32))
+        return jax.lax.scan(body, init, jax.random.split(key, steps))[0]
 
-    return batch * steps / _timeit(roll, (state, jax.random.key(1)), reps)
+    roll.names = names
+    return roll, state
+
+
+def env_rate(env, batch: int, steps: int, reps: int, autoreset: bool = True, compact: bool = True,
+             counters: dict | None = None) -> float:
+    """Env-steps/s of ``Batched(AutoReset(env), batch)`` under random actions (outputs consumed);
+    ``compact=False``: ``vmap(AutoReset(env).step)`` (a full reset evaluated every step);
+    ``autoreset=False``: the bare ``vmap(env.step)``. A ``counters`` dict gets, per physics
+    counter the env reports (v1: solver / line-search iteration limit, contact overflow), the
+    share of env-steps in which it happened (one more roll after the timing)."""
+    roll, state = _roll(env, batch, steps, autoreset, compact)
+    rate = batch * steps / _timeit(roll, (state, jax.random.key(1)), reps)
+    if counters is not None and roll.names:
+        counts = roll(state, jax.random.key(2))[2]
+        counters.update({f"share_{k}": int(v) / (batch * steps)
+                         for k, v in zip(roll.names, counts.tolist(), strict=True)})
+    return rate
 
 
 def mpe_rate(n: int, m: int, batch: int, steps: int, reps: int) -> tuple[float, dict]:
@@ -258,6 +285,55 @@ def part_raw(a) -> None:
             emit(part="raw", mode=mode, error=f"{type(e).__name__}: {e}"[:600])
 
 
+def device_bytes() -> int | None:
+    """Memory XLA may use on the default device (``bytes_limit``), or None where the backend
+    does not say (the CPU)."""
+    stats = jax.devices()[0].memory_stats() or {}
+    return stats.get("bytes_limit")
+
+
+def fit_batch(bytes_per_env: int, limit: int, share: float = 0.6) -> int:
+    """The largest power of two ``b`` with ``b * bytes_per_env <= share * limit`` (at least 1):
+    the batch the estimate fits, with room left for what it does not count (Warp's own scratch
+    memory, fragmentation)."""
+    b = 1
+    while 2 * b * bytes_per_env <= share * limit:
+        b *= 2
+    return b
+
+
+def peak_bytes() -> int | None:
+    """Peak device bytes in use so far in this process (None on the CPU)."""
+    return (jax.devices()[0].memory_stats() or {}).get("peak_bytes_in_use")
+
+
+def part_memory(a) -> None:
+    """Memory per world (issue 32) at every size of ``--sizes``: v1's estimate
+    (``CatMouseContact.memory_per_env``, bytes per env by part) beside what XLA allocates for
+    the speed part's roll at ``--memory-batch`` envs (``memory_analysis`` of the compiled
+    program: arguments + outputs + temporaries - aliased, per env), and the largest batch the
+    estimate fits in this device's memory (``fits_batch``; GPU only)."""
+    limit = device_bytes()
+    for n, m in _sizes(a):
+        if time.time() - _T0 > a.budget_s:
+            return
+        b = max(1, a.memory_batch // DIV)
+        env = v1(n, m, WARP, b)
+        est = env.memory_per_env()
+        row = dict(part="memory", cats=n, mice=m, batch=b, impl=env.impl, est_bytes_per_env=est)
+        if limit:
+            row.update(device_bytes=limit, fits_batch=fit_batch(est["total"], limit))
+        try:
+            roll, state = _roll(env, b, a.steps)
+            ma = roll.lower(state, jax.random.key(1)).compile().memory_analysis()
+            used = (ma.argument_size_in_bytes + ma.output_size_in_bytes + ma.temp_size_in_bytes
+                    - ma.alias_size_in_bytes)
+            row.update(xla_bytes_per_env=used / b, xla_temp_bytes_per_env=ma.temp_size_in_bytes / b)
+        except Exception as e:  # noqa: BLE001  (a backend without memory_analysis keeps the estimate)
+            row["xla_error"] = f"{type(e).__name__}: {e}"[:300]
+        emit(**row)
+
+
 def part_stages(a) -> None:
     """Per-stage profile at 16 + 8 (Warp, batch 32768 / DIV), env-steps/s:
 
@@ -292,7 +368,7 @@ def part_stages(a) -> None:
         if upto >= 1:
             mv, heading, _ = mice_of(s, km)
             ctrl_m, s = mv.reshape(-1), s.replace(heading=heading)
-        qpos, qvel, warm = env._physics(s, jnp.concatenate([env._force(a_), ctrl_m]))
+        qpos, qvel, warm, _ = env._physics(s, jnp.concatenate([env._force(a_), ctrl_m]))
         s = s.replace(key=key, qpos=qpos, qvel=qvel, qacc_warmstart=warm)
         acc = jnp.sum(qpos)
         if upto >= 2:
@@ -313,6 +389,18 @@ def part_stages(a) -> None:
 
     for upto, name in enumerate(("physics", "+mice", "+obs", "+graph")):
         stage(name, partial, upto)
+
+    def physics_moving(s, a_, _):
+        # The mice's servo targets from their headings alone (a random walk at flee speed, no
+        # evasion, two sin/cos): moving mice make ~3x the contacts of mice at rest (MJX-JAX on
+        # the CPU, 16 + 8: 2.2 vs 0.76 active per world), so "physics" vs this vs "+mice"
+        # separates the physics cost of moving bodies from the evasion's own JAX work.
+        key, kh = jax.random.split(s.key)
+        h = s.heading + c.mouse_wander_noise * jax.random.normal(kh, s.heading.shape)
+        mv = c.mouse_speed * jnp.stack([jnp.cos(h), jnp.sin(h)], -1) * (~s.caught)[:, None]
+        qpos, qvel, warm, _ = env._physics(s, jnp.concatenate([env._force(a_), mv.reshape(-1)]))
+        return s.replace(key=key, heading=h, qpos=qpos, qvel=qvel, qacc_warmstart=warm), jnp.sum(qpos)
+    stage("physics, mice moving without evasion", physics_moving)
 
     # Physics with contacts disabled: what collision + constraint solver cost together.
     mj = copy.copy(env.mj_model)
@@ -366,12 +454,13 @@ def part_stages(a) -> None:
 
 
 def _lever_env(n: int, m: int, batch: int, graph: str | None = None, broadphase: int | None = None,
-               nacon_x: float = 1.0, disable: tuple[str, ...] = ()):
+               nacon_x: float = 1.0, disable: tuple[str, ...] = (), warn: bool = False):
     """A Warp v1 env with one MJX-Warp lever changed: ``graph`` (CUDA graph capture mode name of
     ``warp.JaxCallableGraphMode``, e.g. ``WARP_STAGED``), ``broadphase`` (MuJoCo Warp's
     ``BroadphaseType``: 0 NXN, 1 SAP_TILE, 2 SAP_SEGMENTED) or ``nacon_x`` (contact and
     constraint buffers that many times the planar bound) or ``disable`` (MuJoCo disable-flag
-    names without ``mjDSBL_``, for stages the scene has nothing for: results unchanged)."""
+    names without ``mjDSBL_``, for stages the scene has nothing for: results unchanged) or
+    ``warn`` (Warp's overflow printing back on, off by default: what the printf costs)."""
     import copy
 
     import mujoco
@@ -383,12 +472,14 @@ def _lever_env(n: int, m: int, batch: int, graph: str | None = None, broadphase:
         mj = copy.copy(env.mj_model)
         for name in disable:
             mj.opt.disableflags |= int(getattr(mujoco.mjtDisableBit, f"mjDSBL_{name}"))
-        env.mj_model, env.mjx_model = mj, mjx.put_model(mj, impl="warp")
+        env.mj_model, env.mjx_model = mj, warp_quiet(mjx.put_model(mj, impl="warp"))
         env._data0 = warp_data(mj, warp_contacts_per_env(n, m, env.n_obstacles), batch)
     if graph is not None:
         from mujoco.mjx.warp import types as mjxw_types
         mode = getattr(mjxw_types.GraphMode, graph)
-        env.mjx_model = mjx.put_model(env.mj_model, impl="warp", graph_mode=mode)
+        env.mjx_model = warp_quiet(mjx.put_model(env.mj_model, impl="warp", graph_mode=mode))
+    if warn:
+        env.mjx_model = mjx.put_model(env.mj_model, impl="warp")
     if broadphase is not None:
         mm = env.mjx_model
         env.mjx_model = mm.replace(opt=mm.opt.replace(_impl=mm.opt._impl.replace(broadphase=int(broadphase))))
@@ -401,7 +492,7 @@ def _lever_env(n: int, m: int, batch: int, graph: str | None = None, broadphase:
 #: MJX-Warp levers measured by ``--parts levers`` (full step, 16 + 8 and 64 + 32).
 LEVERS = ({}, {"graph": "WARP_STAGED"}, {"broadphase": 1}, {"broadphase": 2}, {"nacon_x": 0.5},
           {"disable": ("LIMIT", "FRICTIONLOSS", "SPRING", "GRAVITY", "EQUALITY", "MIDPHASE")},
-          {"graph": "NONE"})
+          {"graph": "NONE"}, {"warn": True})
 
 
 def part_levers(a) -> None:
@@ -434,14 +525,24 @@ def part_speed(a) -> None:
         except Exception as e:  # noqa: BLE001  (e.g. out of memory at one batch: keep the rest)
             emit(part="speed", who=who, cats=n, mice=m, batch=b, error=f"{type(e).__name__}: {e}"[:600])
 
+    def v1_row(n, m, b):
+        env, counters = v1(n, m, WARP, b), {}
+        rate = env_rate(env, b, a.steps, a.reps, counters=counters)
+        return rate, dict(counters, est_bytes_per_env=env.memory_per_env()["total"], peak_bytes=peak_bytes())
+
     for n, m in _sizes(a):
         _, batches = SIZES[(n, m)]
         if a.batch_pick == "last":
             batches = batches[-1:]
+        elif a.batch_pick == "fit":
+            # The largest listed batch, or less where the memory estimate says it cannot fit.
+            want, limit = batches[-1], device_bytes()
+            fit = fit_batch(v1(n, m, WARP, want).memory_per_env()["total"], limit) if limit else want
+            batches = (min(want, fit),)
         for i, b in enumerate(x // DIV for x in batches):
             if time.time() - _T0 > a.budget_s:
                 return
-            one("v1-warp", n, m, b, lambda n=n, m=m, b=b: env_rate(v1(n, m, WARP, b), b, a.steps, a.reps))
+            one("v1-warp", n, m, b, lambda n=n, m=m, b=b: v1_row(n, m, b))
             if (n + m) <= 24 and i == 0:        # MJX-JAX with contacts: slow, one batch is enough
                 one("v1-jax", n, m, b, lambda n=n, m=m, b=b: env_rate(v1(n, m, "jax", b), b, a.steps, a.reps))
             one("v0", n, m, b,
@@ -497,7 +598,7 @@ def main(argv: list[str] | None = None) -> int:
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     p.add_argument("--parts", default="speed,stages,sound,settings,agree",
                    help="comma-separated, run in this order: speed, stages, sound, settings, agree, raw, "
-                        "levers")
+                        "levers, memory")
     p.add_argument("--sizes", default="3+2,16+8,32+16,64+32,128+64")
     p.add_argument("--steps", type=int, default=50)
     p.add_argument("--reps", type=int, default=2)
@@ -509,8 +610,10 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--sound-steps", type=int, default=200, help="control steps per soundness episode")
     p.add_argument("--lever-sizes", default="16+8,64+32", help="levers: sizes measured")
     p.add_argument("--settings-keys", default="", help="settings: only rows whose keys are all in this list")
-    p.add_argument("--batch-pick", default="all", choices=("all", "last"),
-                   help="speed: every batch of a size, or only its largest")
+    p.add_argument("--batch-pick", default="all", choices=("all", "last", "fit"),
+                   help="speed: every batch of a size, only its largest, or its largest that the "
+                        "memory estimate fits on this device")
+    p.add_argument("--memory-batch", type=int, default=256, help="memory: envs of the compiled roll")
     p.add_argument("--impl", default="warp", help="implementation measured as Warp (jax: CPU smoke test)")
     a = p.parse_args(argv)
     p_div = a.batch_div
@@ -520,7 +623,7 @@ def main(argv: list[str] | None = None) -> int:
          date=datetime.datetime.now(datetime.UTC).isoformat(timespec="minutes"),
          command=" ".join(["python -m", "swarm_bench.benchmarks.bench_v1", *sys.argv[1:]]))
     parts = {"raw": part_raw, "agree": part_agree, "sound": part_sound, "settings": part_settings,
-             "stages": part_stages, "speed": part_speed, "levers": part_levers}
+             "stages": part_stages, "speed": part_speed, "levers": part_levers, "memory": part_memory}
     for name in a.parts.split(","):
         if time.time() - _T0 > a.budget_s:
             emit(skipped=name)
