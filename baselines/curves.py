@@ -33,14 +33,19 @@ from swarm_bench.figures.style import save_figure
 #: Evaluation episodes per scripted reference policy (capped by the run's eval episodes).
 REFERENCE_EPISODES = 100
 REFERENCE_FILE = "reference_returns.json"
+#: Bumped whenever a scripted reference policy changes what it does, so that a cached
+#: ``reference_returns.json`` of an older policy is recomputed, never silently reused:
+#: 2 = the grid tasks' greedy intercepts (catmouse) and gathers (lumberjacks), issue 31.
+REFERENCE_VERSION = 2
 
 
 def reference_returns(run_dir: Path, run_cfg: dict[str, Any], env) -> dict[str, float]:
     """Mean team return of the random and greedy policies on the run's evaluation keys.
 
     Computed once per run (first call) and kept in ``run_dir/reference_returns.json``,
-    keyed by the task config hash, evaluation seed and episode count, so a resumed run
-    reuses it. Empty when the run evaluates nothing (``eval_episodes == 0``).
+    keyed by the task config hash, evaluation seed, episode count and
+    :data:`REFERENCE_VERSION`, so a resumed run reuses it and a changed reference policy
+    recomputes it. Empty when the run evaluates nothing (``eval_episodes == 0``).
     """
     from swarm_bench import evaluation
     from swarm_bench.policies import POLICIES, make_policy
@@ -49,7 +54,7 @@ def reference_returns(run_dir: Path, run_cfg: dict[str, Any], env) -> dict[str, 
     if episodes < 1:
         return {}
     ident = {"task_config_hash": run_cfg["task_config_hash"], "eval_seed": int(run_cfg["eval_seed"]),
-             "episodes": episodes}
+             "episodes": episodes, "reference_version": REFERENCE_VERSION}
     path = Path(run_dir) / REFERENCE_FILE
     try:
         cached = json.loads(path.read_text())

@@ -139,4 +139,8 @@ def test_write_learning_curve_and_cached_reference_returns(tmp_path, monkeypatch
     assert curves.reference_returns(tmp_path, cfg, env) == refs
     with pytest.raises(AssertionError, match="recomputed"):  # another key set: recomputed
         curves.reference_returns(tmp_path, {**cfg, "eval_seed": 1}, env)
+    # A cache written by an older reference policy is recomputed, never reused.
+    monkeypatch.setattr(curves, "REFERENCE_VERSION", curves.REFERENCE_VERSION + 1)
+    with pytest.raises(AssertionError, match="recomputed"):
+        curves.reference_returns(tmp_path, cfg, env)
     assert curves.reference_returns(tmp_path, {**cfg, "eval_episodes": 0}, env) == {}

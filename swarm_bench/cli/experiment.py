@@ -35,13 +35,18 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
                        description="write OUT/report/report.md, summary.json and figures")
     q.add_argument("out", help="the --out DIR of 'experiment run'")
     q.add_argument("--no-figures", action="store_true", help="tables only")
+    q.add_argument("--refresh-references", action="store_true",
+                   help="first recompute the random/greedy references of runs made with an older "
+                        "reference policy (their cached reference_returns.json names another version)")
 
 
 def run(args: argparse.Namespace) -> int:
     """Dispatch to the library; prints where the results are."""
     if args.action == "report":
-        from swarm_bench.experiments.report import write_report
+        from swarm_bench.experiments.report import refresh_references, write_report
 
+        if args.refresh_references:
+            print(f"references: {refresh_references(args.out)} stale run(s) recomputed")
         print(f"report: {write_report(args.out, figures=not args.no_figures)}")
         return 0
     from swarm_bench.experiments.spec import load_plan

@@ -174,6 +174,50 @@ def _references(run_dir: Path) -> dict[str, float]:
         return {}
 
 
+def refresh_references(out: str | Path, log=print) -> int:
+    """Recompute the scripted references of every finished run whose cached
+    ``reference_returns.json`` another reference policy wrote (its ident names another
+    :data:`swarm_bench.baselines.curves.REFERENCE_VERSION`); returns how many were stale.
+
+    Runs of one task setting share one evaluation (same task config, evaluation seed and
+    episode count give the same references), so a grid of 120 runs evaluates each of its
+    distinct settings once. ``ValueError`` when a run's task definition changed since it ran.
+    """
+    import shutil
+
+    import swarm_bench
+    from swarm_bench.baselines.curves import REFERENCE_FILE, REFERENCE_VERSION, reference_returns
+
+    out = Path(out)
+    plan = read_plan(out)
+    done_by_key: dict[tuple, Path] = {}
+    stale = 0
+    for rid in sorted(r for r in plan.runs() if status(out, r) == "done"):
+        d = run_dir_of(out, rid)
+        cfg = json.loads((d / "config.json").read_text())
+        try:
+            cached = json.loads((d / REFERENCE_FILE).read_text()).get("ident", {})
+        except (OSError, ValueError, AttributeError):
+            cached = {}
+        if cached.get("reference_version") == REFERENCE_VERSION:
+            continue
+        stale += 1
+        key = (cfg["task_config_hash"], bool(cfg.get("belief")), int(cfg["eval_seed"]), int(cfg["eval_episodes"]))
+        if key in done_by_key:
+            shutil.copyfile(done_by_key[key] / REFERENCE_FILE, d / (REFERENCE_FILE + ".tmp"))
+            (d / (REFERENCE_FILE + ".tmp")).replace(d / REFERENCE_FILE)
+            continue
+        env = swarm_bench.make(cfg["task_id"], belief=bool(cfg.get("belief")), **cfg["task_overrides"])
+        if env.config_hash != cfg["task_config_hash"]:
+            raise ValueError(f"{d}: task {cfg['task_id']} changed since this run (config hash "
+                             f"{env.config_hash}, the run's {cfg['task_config_hash']}); its references "
+                             "cannot be recomputed")
+        refs = reference_returns(d, cfg, env)
+        done_by_key[key] = d
+        log(f"references of {rid}: " + ", ".join(f"{k} {v:.2f}" for k, v in sorted(refs.items())))
+    return stale
+
+
 def _setting_title(task: str, rules: str, variant: str) -> str:
     """A panel's title: the variant, then the task and rule set it ran under (every panel
     says what it shows, also when the experiment has one task)."""

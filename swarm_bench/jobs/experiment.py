@@ -164,10 +164,14 @@ def run_job(file: str, state: str | None, out: str, budget_s: float, jobs: str =
                     report_exit_code=report_rc, state_dropped=packed["dropped"][:50])
     from swarm_bench.core.io import atomic_write_json
 
-    atomic_write_json(out_dir / "progress.json", progress)
     left = progress["runs"] - progress["done"]
+    # Only an interrupted run that reached a checkpoint travels; the others start again.
+    resumable = sum(g.startswith("partial ") for g in packed["kept"])
+    progress["resumable"] = resumable
+    atomic_write_json(out_dir / "progress.json", progress)
     say(f"done {progress['done']}/{progress['runs']} runs"
-        + (f"; left: {left} ({progress['partial']} interrupted, resumable). Run the job again with "
+        + (f"; left: {left} ({progress['partial']} interrupted: {resumable} resume from a checkpoint, "
+           f"{progress['partial'] - resumable} start again). Run the job again with "
            f"{', '.join(packed['parts'])} of {out_dir} in its state folder" if left
            else "; the grid is complete"))
     _copy_log(log_path, out_dir / "log.txt")

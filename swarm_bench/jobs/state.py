@@ -134,7 +134,8 @@ def pack_state(root: Path, groups: Iterable[tuple[str, list[Path]]], out_dir: Pa
         kept.append(name)
         chosen += files
     buf = io.BytesIO()
-    with tarfile.open(fileobj=buf, mode="w:xz", preset=6) as tar:
+    # preset 2: a 30 MB state packs in seconds on the GPU host (preset 6 took ~40 s there)
+    with tarfile.open(fileobj=buf, mode="w:xz", preset=2) as tar:
         for f in chosen:
             tar.add(f, arcname=str(f.relative_to(root)), recursive=False)
     data = buf.getvalue()
