@@ -166,10 +166,17 @@ def test_obstacle_features_only_within_radius_nearest_first(env):
     assert obs.shape == (3, env.obs_dim)
 
 
-def test_reset_spawns_clear_and_draws_obstacles_per_episode(env):
+@pytest.fixture(scope="module")
+def spawned(env):
+    """16 episodes reset from seeded keys: one compiled batched reset for the tests below."""
     env, _, reset = env
     keys = jax.random.split(jax.random.key(3), 16)
-    s, ts = jax.vmap(reset)(keys)
+    return keys, *jax.vmap(reset)(keys)
+
+
+def test_reset_spawns_clear_and_draws_obstacles_per_episode(env, spawned):
+    env, _, reset = env
+    keys, s, ts = spawned
     pen = jax.vmap(env.penetration)(s)
     for name in ("body", "wall", "obstacle"):
         assert float(pen[name].max()) == 0.0
@@ -184,10 +191,18 @@ def test_reset_spawns_clear_and_draws_obstacles_per_episode(env):
     assert ts.obs.shape == (16, 3, env.obs_dim)
 
 
-def test_step_rebuilds_mujoco_state_exactly(env):
-    """The state carries all MuJoCo needs: stepping a persistent mjx.Data gives the same."""
-    env, step, reset = env
-    s, _ = reset(jax.random.key(5))
+def test_step_rebuilds_mujoco_state_exactly(env, spawned):
+    """The state carries all MuJoCo needs: stepping a persistent mjx.Data gives the same.
+
+    The start is episode 5 of ``spawned`` (the batched reset another test compiles) instead of
+    a reset of its own, which compiled the unbatched reset for this test alone. Checked once
+    (2026-12-22, code broken through a throwaway plugin, never committed): it fails when the
+    step does not carry ``qvel`` into the rebuilt ``mjx.Data``. Neither this nor the earlier
+    version (own reset of key 5) fails when the rebuild drops the warm start (MJX's solver
+    converges to within atol without it) or leaves the obstacles at the template's positions
+    (no body reaches one in 8 steps): those need a test of their own."""
+    env, step, _ = env
+    s = jax.tree.map(lambda x: x[5], spawned[1])
     a = jnp.tile(jnp.array([[1.0, 0.3]]), (3, 1))
     from swarm_bench._mjx import mjx
     d = env._data0.replace(qpos=s.qpos, qvel=s.qvel, mocap_pos=env.mocap_pos(s))
