@@ -147,6 +147,26 @@ def mpe_rate(n: int, m: int, batch: int, steps: int, reps: int) -> tuple[float, 
                   "mpe_frac_agent_steps_overlap_gt_20pct": float(n_deep) / (batch * steps * na)}
 
 
+def vmas_rate(n: int, m: int, batch: int, steps: int, reps: int, python: str,
+              device: str) -> tuple[float, dict]:
+    """Env-steps/s and overlap of VMAS simple_tag (``vmas_peer.py``, run by ``python`` as a
+    subprocess: torch and JAX do not share a process) at the same size, batch and steps."""
+    import os
+    import subprocess
+
+    script = os.path.join(os.path.dirname(os.path.abspath(__file__)), "vmas_peer.py")
+    cmd = [python, script, "--cats", str(n), "--mice", str(m), "--batch", str(batch), "--steps", str(steps),
+           "--reps", str(reps), "--device", device]
+    out = subprocess.run(cmd, capture_output=True, text=True, timeout=600)
+    lines = [ln for ln in out.stdout.splitlines() if ln.startswith("{")]
+    if not lines:
+        raise RuntimeError(f"vmas_peer printed no result (exit {out.returncode}): {out.stderr[-400:]}")
+    row = json.loads(lines[-1])
+    if "error" in row:
+        raise RuntimeError(row["error"])
+    return row.pop("rate"), {k: v for k, v in row.items() if k not in ("who", "cats", "mice", "batch")}
+
+
 def part_agree(a) -> None:
     """JAX vs Warp: same resets and actions, 16 + 8, batch 64; per-step max |qpos| difference
     (at ``--agree-iterations`` solver iterations); and the lax.scan check (carried final state vs
@@ -549,6 +569,10 @@ def part_speed(a) -> None:
                 lambda n=n, m=m, b=b: env_rate(swarm_bench.make("catmouse-continuous-v0", n_cats=n, n_mice=m),
                                                b, a.steps, a.reps))
             one("mpe", n, m, b, lambda n=n, m=m, b=b: mpe_rate(n, m, b, a.steps, a.reps))
+            if a.vmas:
+                dev = a.vmas_device or ("cuda" if jax.default_backend() == "gpu" else "cpu")
+                one("vmas", n, m, b, lambda n=n, m=m, b=b, dev=dev: vmas_rate(n, m, b, a.steps, a.reps,
+                                                                              a.vmas_python, dev))
 
 
 def summary() -> str:
@@ -558,13 +582,24 @@ def summary() -> str:
         if r.get("part") == "speed" and "rate" in r:
             k = (r["cats"], r["mice"], r["who"])
             best[k] = max(best.get(k, 0.0), r["rate"])
-    out = ["| scene | v1 warp | v1 jax | v0 | MPE | v1 best / MPE |", "|---|---|---|---|---|---|"]
+    out = ["| scene | v1 warp | v1 jax | v0 | MPE | VMAS | v1 best / MPE | v1 best / VMAS |",
+           "|---|---|---|---|---|---|---|---|"]
     f = lambda x: f"{x / 1e6:.3f}M" if x else "-"  # noqa: E731
+    ratio = lambda x, y: f"{x / y:.3f}x" if y else "-"  # noqa: E731
     for n, m in sorted({(k[0], k[1]) for k in best}):
-        w, j, v0, mpe = (best.get((n, m, who), 0.0) for who in ("v1-warp", "v1-jax", "v0", "mpe"))
-        out.append(f"| {n} + {m} | {f(w)} | {f(j)} | {f(v0)} | {f(mpe)} | "
-                   f"{max(w, j) / mpe:.3f}x |" if mpe
-                   else f"| {n} + {m} | {f(w)} | {f(j)} | {f(v0)} | - | - |")
+        w, j, v0, mpe, vm = (best.get((n, m, who), 0.0) for who in ("v1-warp", "v1-jax", "v0", "mpe", "vmas"))
+        out.append(f"| {n} + {m} | {f(w)} | {f(j)} | {f(v0)} | {f(mpe)} | {f(vm)} | "
+                   f"{ratio(max(w, j), mpe)} | {ratio(max(w, j), vm)} |")
+    # Soundness beside speed: the peers' own body overlap in the same runs (v1's is the sound part).
+    peers = [r for r in _RESULTS if r.get("part") == "speed" and r.get("who") in ("mpe", "vmas")
+             and "rate" in r]
+    if peers:
+        out += ["", "| peer | scene | batch | max overlap mm | agent-steps > 20% of a radius |",
+                "|---|---|---|---|---|"]
+        for r in peers:
+            w = r["who"]
+            worst, frac = r[w + "_max_overlap_m"], r[w + "_frac_agent_steps_overlap_gt_20pct"]
+            out.append(f"| {w} | {r['cats']} + {r['mice']} | {r['batch']} | {1e3 * worst:.1f} | {frac:.4f} |")
     rows = [r for r in _RESULTS if r.get("part") == "stages" and "rate" in r]
     if rows:
         out += (["", "| stage (16 + 8) | rate |", "|---|---|"]
@@ -613,6 +648,10 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--batch-pick", default="all", choices=("all", "last", "fit"),
                    help="speed: every batch of a size, only its largest, or its largest that the "
                         "memory estimate fits on this device")
+    p.add_argument("--vmas", action="store_true", help="speed: also VMAS simple_tag (vmas_peer.py) at each "
+                   "size and batch, in a subprocess")
+    p.add_argument("--vmas-python", default=sys.executable, help="the Python with torch and vmas")
+    p.add_argument("--vmas-device", default="", help="torch device for VMAS (default: cuda on a GPU)")
     p.add_argument("--memory-batch", type=int, default=256, help="memory: envs of the compiled roll")
     p.add_argument("--impl", default="warp", help="implementation measured as Warp (jax: CPU smoke test)")
     a = p.parse_args(argv)
