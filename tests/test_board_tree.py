@@ -87,3 +87,28 @@ def test_board_names_resolve_by_one_rule_and_a_differing_copy_is_named(tmp_path)
     assert used.source == real.source and used.digest == real.digest and n == 4
     assert any("differs from the board used" in note for note in notes), notes
     assert board_mod.boards_dir() == Path(real.source).parent
+
+
+def test_entries_say_whether_their_env_steps_were_retrained(tmp_path):
+    """Without --retrain nothing checks the claimed env_steps: the board says which entries the
+    maintainers re-trained (a pinned record with retrain true and every task inside its interval)."""
+    import hashlib
+    import json
+
+    subs = tmp_path / "subs"
+    obj = F.submission("r", "R", F.seed_returns(0.5, 1))
+    folder = F.write_submission(subs, "20260101_r", obj)
+    raw = (folder / "submission.json").read_bytes()
+    rec = {"format": "swarm-bench-verification-v1", "submission_sha256": hashlib.sha256(raw).hexdigest(),
+           "status": "verified", "retrain": True, "flags": [],
+           "tasks": {t: {"retrain": {"mean": 1.0, "within_claimed_interval": True}} for t, _, _ in F.TASKS}}
+    (folder / "verification.json").write_text(json.dumps(rec))
+    other = F.write_submission(subs, "20260102_c", F.submission("c", "C", F.seed_returns(0.6, 2)),
+                               verification_status="verified")
+    board = F.load_test_board(tmp_path, (F.pin_of(folder, "verified"), F.pin_of(other, "verified")))
+    build.build(subs, tmp_path / "site", board)
+    data = json.loads((tmp_path / "site" / "leaderboard.json").read_text())
+    checked = {e["folder"]: e["env_steps_checked"] for e in data["entries"]}
+    assert checked == {"20260101_r": "retrained", "20260102_c": "claimed"}
+    md = (tmp_path / "site" / "leaderboard.md").read_text()
+    assert "(retrained)" in md and "(claimed)" in md

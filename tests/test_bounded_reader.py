@@ -164,3 +164,15 @@ def test_twenty_thousand_stray_files_give_a_capped_report(tmp_path):
     assert probs[-1].problem == f"... and {n - problems.MAX_PROBLEMS} more problems (not listed)"
     report = json.dumps([p.to_dict() for p in probs])
     assert len(report) < 200_000
+
+
+def test_builds_refusal_is_capped_too(tmp_path):
+    board_path, subs, _ = F.standard_site(tmp_path)
+    n = build.MAX_LISTED_FOLDERS + 7
+    for i in range(n):
+        (subs / f"bad_{i:03d}").mkdir()  # not <yyyymmdd>_<slug>
+    with pytest.raises(ValueError) as exc:
+        build.load_submissions(subs, board_mod.load_board(board_path))
+    lines = str(exc.value).splitlines()
+    assert lines[0].startswith(f"{n} submission folder(s) cannot be built")
+    assert len(lines) == 1 + build.MAX_LISTED_FOLDERS + 1 and lines[-1].strip() == "... and 7 more"

@@ -27,6 +27,8 @@ from swarm_bench.leaderboard import claims, duplicates, files, plots, render, sc
 from swarm_bench.leaderboard.board import DEFAULT_BOARD, SUBMISSION_DIR_RE, Board
 from swarm_bench.leaderboard.jsonparse import parse_json_bytes
 
+#: Unusable folders listed one by one in build's refusal; the rest are counted.
+MAX_LISTED_FOLDERS = 50
 #: Files a build writes (names inside ``--out``).
 OUTPUT_FILES = ("index.html", "leaderboard.md", "leaderboard.json", "leaderboard.csv",
                 "aggregate_iqm.png", "performance_profiles.png")
@@ -67,7 +69,21 @@ def _load_one(d: Path, board: Board) -> tuple[scoring.SubmissionInput | None, li
                          + "; ".join(f"{f.where} {f.problem}" for f in findings)
                          + "; restore the pinned files (git checkout) or update the pin on purpose")
     notes = [f"{d.name}: {f.where} {f.problem} (tier {tier})" for f in findings]
-    return scoring.SubmissionInput(folder=d.name, data=data, tier=tier), notes
+    retrained = tier in trust.RANKED_TIERS and ver is not None and _retrained(ver, board)
+    return scoring.SubmissionInput(folder=d.name, data=data, tier=tier, retrained=retrained), notes
+
+
+def _retrained(verification: bytes, board: Board) -> bool:
+    """True when a (pinned) verification record ran ``--retrain`` and every board task's
+    re-trained mean fell inside its public-key interval: the env steps were trained again."""
+    try:
+        rec = parse_json_bytes(verification, "verification.json")
+    except ValueError:
+        return False
+    tasks = rec.get("tasks") if isinstance(rec, dict) else None
+    return (rec.get("retrain") is True and isinstance(tasks, dict)
+            and all(isinstance(tasks.get(t), dict) and isinstance(tasks[t].get("retrain"), dict)
+                    and tasks[t]["retrain"].get("within_claimed_interval") is True for t in board.task_ids))
 
 
 def load_submissions(submissions_dir: str | os.PathLike, board: Board) -> tuple[list[scoring.SubmissionInput],
@@ -99,8 +115,11 @@ def load_submissions(submissions_dir: str | os.PathLike, board: Board) -> tuple[
                "folder, or remove its pin (and update pins_digest) on purpose" for p in board.pins
                if p.folder not in present]
     if errors:
+        # Capped like every report: 20,000 broken folders are not 20,000 lines.
+        shown = errors[:MAX_LISTED_FOLDERS] + ([f"... and {len(errors) - MAX_LISTED_FOLDERS} more"]
+                                               if len(errors) > MAX_LISTED_FOLDERS else [])
         raise ValueError(f"{len(errors)} submission folder(s) cannot be built (fix them, or check them "
-                         "with 'swarm-bench leaderboard validate'):\n  " + "\n  ".join(errors))
+                         "with 'swarm-bench leaderboard validate'):\n  " + "\n  ".join(shown))
     flags = duplicates.duplicate_flags([(s.folder, s.data, s.tier in trust.RANKED_TIERS,
                                          duplicates.tensor_digests(root / s.folder, s.data)) for s in subs])
     subs = [dataclasses.replace(s, flags=tuple(flags.get(s.folder, ())) + _plausibility(board, s.data))

@@ -147,7 +147,9 @@ def _stats_note(board: Board) -> str:
             f"stratified-bootstrap percentile intervals ({scoring.N_BOOT} replicates, seeds resampled within "
             f"each task, fixed seed {scoring.BOOTSTRAP_SEED}). Entries whose aggregate interval overlaps the "
             f"interval of the best entry of their group share its rank. P(> leader) = probability that a "
-            f"random seed of the entry beats a random seed of the leader, averaged over tasks.")
+            f"random seed of the entry beats a random seed of the leader, averaged over tasks. Env steps "
+            f"are the submitter's claim (checked against the budget only) unless marked retrained: "
+            f"the maintainers re-trained the entry for them with 'verify --retrain'.")
 
 
 # ----------------------------------------------------------------- JSON / CSV / Markdown
@@ -242,7 +244,8 @@ def _markdown_table(head: list[str], entries: Sequence[Mapping[str, Any]],
         cells = ["\u2014" if e["rank"] is None else str(e["rank"]), method, escape_markdown(e["tier"]),
                  fmt_ci(e["aggregate"]["iqm"], e["aggregate"]["ci"], e["n_seeds"]),
                  *[fmt_ci(e["tasks"][t]["iqm"], e["tasks"][t]["ci"], e["n_seeds"]) for t in task_ids],
-                 str(e["env_steps_per_seed"]), str(e["n_seeds"]), "\u2014" if p is None else fmt_ci(p, ci)]
+                 f'{e["env_steps_per_seed"]} ({e.get("env_steps_checked", "claimed")})',
+                 str(e["n_seeds"]), "\u2014" if p is None else fmt_ci(p, ci)]
         lines.append("| " + " | ".join(cells) + " |")
     if not entries:
         lines.append("| " + " | ".join(["\u2014"] * len(head)) + " |")

@@ -59,6 +59,9 @@ class SubmissionInput:
     data: Mapping[str, Any]
     tier: str
     flags: tuple[str, ...] = ()
+    #: The board pins a verification record whose ``--retrain`` reproduced every task: the
+    #: claimed env steps were trained again by the maintainers (else: the submitter's claim).
+    retrained: bool = False
 
 
 def assign_tier(folder: str, board: Board, submission_bytes: bytes,
@@ -140,7 +143,9 @@ def score_submission(board: Board, sub: SubmissionInput, n_boot: int = N_BOOT,
 
     Returns a JSON-ready dict: ``folder``, ``tier``, ``method`` {name, slug, description},
     ``code`` {url, commit}, ``licence``, ``n_seeds``, ``env_steps`` {task: per seed},
-    ``env_steps_per_seed`` (sum over the board's tasks), ``wall_clock_s`` {task: s or None},
+    ``env_steps_per_seed`` (sum over the board's tasks), ``env_steps_checked`` ("retrained" when a
+    pinned ``verify --retrain`` record reproduced every task, else "claimed"),
+    ``wall_clock_s`` {task: s or None},
     ``tasks`` {task: {seed_mean_return [n_seeds], seed_score [n_seeds], iqm, ci}} in board
     order, ``aggregate`` {iqm, ci}, and the seed x task score matrix under ``scores``
     (``[n_seeds][n_tasks]``, board task order). ``ValueError`` names the folder and the
@@ -190,6 +195,7 @@ def score_submission(board: Board, sub: SubmissionInput, n_boot: int = N_BOOT,
         "n_seeds": int(scores.shape[0]),
         "env_steps": env_steps,
         "env_steps_per_seed": int(sum(env_steps.values())),
+        "env_steps_checked": "retrained" if sub.retrained else "claimed",
         "wall_clock_s": wall,
         "tasks": tasks,
         "aggregate": {"iqm": agg["iqm"], "ci": agg["ci"]},
