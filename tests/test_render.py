@@ -290,3 +290,28 @@ def test_render_command_writes_a_vector_still_of_a_continuous_episode(tmp_path, 
     assert main(["render", "catmouse-grid-v0", "--belief", "--agent", "0", "--out",
                  str(tmp_path / "b.pdf")]) == 2
     assert "stills" in capsys.readouterr().err
+
+
+def test_comm_ring_stands_out_on_the_disc_outline_and_the_legend_has_a_metres_scale():
+    # Default radii: the communication ring lies exactly on the observation disc's outline.
+    from swarm_bench.rendering.draw import ArenaMap, LegendItem, dash_shade, scale_metres
+    from swarm_bench.rendering.frames import legend
+
+    env = swarm_bench.make("catmouse-continuous-v0", n_cats=1, n_mice=1)
+    assert env.obs_radius == env.comm_radius
+    state = _place(reset(env), 1, [(2.0, 2.0)], [(0.3, 0.3)])
+    frame = render(env, state, size=SIZE)[0]
+    amap = ArenaMap(env.world_size, SIZE)
+    cx, cy = amap.to_pixel((2.0, 2.0))
+    r = amap.metres(env.comm_radius)
+    ring = [frame[int(round(cy - (r + dr) * np.sin(a))), int(round(cx + (r + dr) * np.cos(a)))]
+            for a in np.linspace(0, 2 * np.pi, 240, endpoint=False) for dr in (-0.5, 0.5)]
+    # The dashes (the component colour at 45%) against the solid outline (the colour itself,
+    # max channel 255) and the light floor: before, both were the same colour.
+    dark = [p for p in ring if np.asarray(p, float).max() < 150]
+    assert len(dark) > 80, len(dark)
+    assert dash_shade((200, 100, 0)) == (90, 45, 0)
+    scale = [i for i in legend(env, SIZE) if i.shape == "scale"]
+    assert scale == [LegendItem("0.5 m", "scale", scale[0].colour, amap.metres(0.5))]
+    assert scale_metres(64.2) == 10.0 and scale_metres(4.2) == 0.5 and scale_metres(0.9) == 0.1
+    assert not [i for i in legend(swarm_bench.make("catmouse-grid-v0"), SIZE) if i.shape == "scale"]

@@ -31,6 +31,7 @@ from swarm_bench.rendering.draw import (
     MOUSE,
     ArenaMap,
     component_colours,
+    dash_shade,
     swarm_style,
 )
 
@@ -195,9 +196,9 @@ class ArenaRenderer:
             if r > 0:
                 d.ellipse((cx - r, cy - r, cx + r, cy + r), outline=colour, width=width)
             if rc > 0:
-                for k in range(_DASHES):  # dashed: tells the communication ring from the solid one
-                    d.arc((cx - rc, cy - rc, cx + rc, cy + rc), k * step, k * step + 0.55 * step, fill=colour,
-                          width=width)
+                for k in range(_DASHES):  # dashed, darker: stands out also on the disc's outline
+                    d.arc((cx - rc, cy - rc, cx + rc, cy + rc), k * step, k * step + 0.55 * step,
+                          fill=dash_shade(colour), width=width + 1)
         if caught is not None and len(caught):
             s = self.map.metres(float(getattr(self.env.cfg, "mouse_radius", 0.08))) * 1.1 + 1
             for cx, cy in self.map.to_pixel(caught):
@@ -240,8 +241,11 @@ class ArenaRenderer:
         for i, j in zip(*np.nonzero(np.triu(comm, 1)), strict=True):  # the links, never all n^2 pairs
             self._line(pos[i], pos[j], width, np.r_[colours[i], 1.0])
         if len(pos) <= LABELS_UP_TO:
-            z = 2 * float(getattr(env.cfg, "cat_radius", 0.1)) + 0.05
+            body = float(getattr(env.cfg, "cat_radius", 0.1))
+            z = 2 * body + 0.05
+            # Beside the body (up and to the right), not on it: touching cats keep visible bodies.
+            off = np.array([1.2 * body, 1.2 * body])
             for i, p in enumerate(pos):
-                label = self._add(mujoco.mjtGeom.mjGEOM_SPHERE, [1e-4, 0, 0], np.r_[p, z], [0, 0, 0, 0])
+                label = self._add(mujoco.mjtGeom.mjGEOM_SPHERE, [1e-4, 0, 0], np.r_[p + off, z], [0, 0, 0, 0])
                 if label is not None:
                     label.label = str(i)

@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import dataclasses
 import functools
+import math
 
 import numpy as np
 
@@ -70,11 +71,27 @@ def font(px: int):
 @dataclasses.dataclass(frozen=True)
 class LegendItem:
     """One legend row: a ``shape`` (circle, triangle, square, disc, line, dashed, cross,
-    none) of ``colour``."""
+    scale, none) of ``colour``; ``length_px`` is the bar length of a ``scale`` row."""
 
     label: str
     shape: str
     colour: tuple[int, int, int]
+    length_px: float = 0.0
+
+
+def dash_shade(colour) -> tuple[int, int, int]:
+    """The darker shade communication rings are dashed in: at the default radii
+    (``comm_radius == obs_radius``) the dashes lie on the observation disc's outline, drawn
+    in the component colour itself, and must still stand out from it."""
+    return tuple(int(v * 0.45) for v in colour)
+
+
+def scale_metres(extent: float, fraction: float = 0.2) -> float:
+    """The longest 1, 2 or 5 x 10^k metres not above ``fraction`` of ``extent`` metres
+    (the scale bar's length)."""
+    top = max(float(extent) * fraction, 1e-9)
+    k = math.floor(math.log10(top))
+    return max(m * 10.0 ** k for m in (1, 2, 5) if m * 10.0 ** k <= top)
 
 
 def draw_shape(d, shape: str, cx: float, cy: float, r: float, colour, outline=None, width: int = 1) -> None:
@@ -91,10 +108,10 @@ def draw_shape(d, shape: str, cx: float, cy: float, r: float, colour, outline=No
         d.ellipse(box, fill=tuple(colour) + (60,), outline=tuple(colour) + (200,), width=2)
     elif shape == "line":
         d.line((cx - r, cy, cx + r, cy), fill=colour, width=max(3, int(r / 2)))
-    elif shape == "dashed":  # a range's dashed outline (communication)
+    elif shape == "dashed":  # a range's dashed outline (communication), in the rings' shade
         for k in range(3):
             x0 = cx - r + k * (2 * r / 3)
-            d.line((x0, cy, x0 + r / 3, cy), fill=colour, width=max(1, int(r / 5)))
+            d.line((x0, cy, x0 + r / 3, cy), fill=dash_shade(colour), width=max(1, int(r / 3)))
     elif shape == "cross":  # a caught mouse: grey body, black cross
         d.ellipse(box, fill=colour)
         d.line((cx - r, cy - r, cx + r, cy + r), fill=(0, 0, 0), width=max(2, int(r / 3)))
@@ -120,8 +137,15 @@ def side_panel(height: int, width: int, lines: list[str], legend: list[LegendIte
     y += px // 2
     r = px * 0.45
     for item in legend:
-        draw_shape(d, item.shape, px // 2 + r, y + px * 0.6, r, item.colour)
-        d.text((px // 2 + 3 * r, y), item.label, fill=TEXT, font=f)
+        if item.shape == "scale":  # a bar of the board's metres, end ticks, its length beside it
+            x0, x1, yc = px // 2, px // 2 + item.length_px, y + px * 0.6
+            d.line((x0, yc, x1, yc), fill=item.colour, width=2)
+            for x in (x0, x1):
+                d.line((x, yc - r, x, yc + r), fill=item.colour, width=2)
+            d.text((x1 + r, y), item.label, fill=TEXT, font=f)
+        else:
+            draw_shape(d, item.shape, px // 2 + r, y + px * 0.6, r, item.colour)
+            d.text((px // 2 + 3 * r, y), item.label, fill=TEXT, font=f)
         y += int(px * 1.4)
     return np.asarray(im)
 

@@ -27,6 +27,7 @@ from swarm_bench.rendering.draw import (
     COMPONENT,
     LABELS_UP_TO,
     MOUSE,
+    TEXT,
     TREE,
     LegendItem,
     side_panel,
@@ -154,8 +155,9 @@ def to_host(env, states, rewards=None) -> tuple[HostTrajectory, bool]:
     return host, single
 
 
-def legend(env) -> list[LegendItem]:
-    """The legend rows of ``env``'s frames."""
+def legend(env, size: int | None = None) -> list[LegendItem]:
+    """The legend rows of ``env``'s frames; with the board's ``size`` in pixels, a continuous
+    task's rows end with a scale bar in metres."""
     from swarm_bench.rendering.grid import has_trees
 
     inner = getattr(env, "unwrapped", env)
@@ -174,6 +176,12 @@ def legend(env) -> list[LegendItem]:
         items += [LegendItem(word, "disc", COMPONENT[0]), LegendItem(comm_word, "dashed", COMPONENT[0])]
     items += [LegendItem("comm link", "line", COMPONENT[0]),
               LegendItem("colour = component", "none", COMPONENT[1])]
+    if size is not None and env.metric == "euclidean" and hasattr(inner, "world_size"):
+        from swarm_bench.rendering.draw import ArenaMap, scale_metres
+
+        amap = ArenaMap(float(inner.world_size), int(size))
+        metres = scale_metres(amap.extent)
+        items.append(LegendItem(f"{metres:g} m", "scale", TEXT, amap.metres(metres)))
     return items
 
 
@@ -190,7 +198,7 @@ class Painter:
         self.env = env
         self.inner = getattr(env, "unwrapped", env)
         self.size = int(size)
-        self.legend = legend(env)
+        self.legend = legend(env, self.size)
         self._arena = None
         if hasattr(self.inner, "mj_model"):
             from swarm_bench.rendering.arena import ArenaRenderer
