@@ -219,3 +219,21 @@ def test_metrics_closed_form():
     nll = [np.log(2 * np.pi), np.log(2 * np.pi) + 12.5]
     assert float(met["belief_nll"][0]) == pytest.approx(np.mean(nll), rel=1e-5)
     assert float(met["belief_calibration"][0]) == pytest.approx(0.5)
+
+
+
+@pytest.mark.parametrize("scale", [1.0, 2.0, 3.0])
+def test_inflated_ellipse_coverage_matches_the_chi2_closed_form(scale):
+    """Truths drawn from N(m, S): the ellipse of N(m, k S) holds 1 - exp(-5.99 k / 2) of them."""
+    rng = np.random.default_rng(0)
+    n_e = 4000
+    cov = _spd(rng, n_e).astype(np.float32)
+    mean = rng.uniform(2, 8, size=(n_e, 2)).astype(np.float32)
+    x = mean + np.einsum("eij,ej->ei", np.linalg.cholesky(cov), rng.normal(size=(n_e, 2))).astype(np.float32)
+    b = G.GaussianBelief(jnp.asarray(mean)[None], jnp.asarray(cov)[None], jnp.zeros((1, n_e)))
+    bi = G.inflate(b, scale)
+    np.testing.assert_array_equal(np.asarray(bi.mean), np.asarray(b.mean))
+    np.testing.assert_allclose(np.asarray(bi.cov), np.asarray(b.cov) * scale, rtol=1e-6)
+    m = G.metrics(bi, jnp.asarray(x), jnp.ones((1, n_e), bool))
+    want = 1.0 - np.exp(-G.CHI2_95_2D * scale / 2.0)  # 0.95, 0.9975, 0.99988
+    assert abs(float(m["belief_calibration"][0]) - want) < 0.01  # 4000 draws: sd <= 0.0035

@@ -122,3 +122,27 @@ def test_rejects_env_without_locality():
 
     with pytest.raises(ValueError, match="locality_view"):
         make_belief_env(Bare())
+
+
+
+def test_calibrated_option_inflates_what_agents_see_and_refuses_grid_tasks():
+    """Same filter, same means; features carry log(k var); the default belief is untouched."""
+    from swarm_bench.belief import gaussian
+    from swarm_bench.envs.catmouse_continuous.env import CatMouseContinuous
+
+    inner = CatMouseContinuous()
+    plain, cal = make_belief_env(inner), make_belief_env(inner, calibrated=True)
+    assert (plain.cov_scale, cal.cov_scale) == (1.0, gaussian.CALIBRATED_COV_SCALE)
+    (sp, tp), (sc, tc) = jax.jit(plain.reset)(jax.random.key(0)), jax.jit(cal.reset)(jax.random.key(0))
+    np.testing.assert_array_equal(np.asarray(sp.belief.b.cov), np.asarray(sc.belief.b.cov))  # filter
+    d = plain.inner_obs_size
+    fp, fc = np.asarray(tp.obs[:, d:]), np.asarray(tc.obs[:, d:])
+    # Per target slot: rel mean (2), log var x, log var y, rho, caught: only the log vars move.
+    n = plain.num_agents
+    tg = lambda f: f[:, (n - 1) * 5:].reshape(n, -1, 6)  # noqa: E731
+    np.testing.assert_allclose(tg(fc)[..., 2:4], tg(fp)[..., 2:4] + np.log(gaussian.CALIBRATED_COV_SCALE),
+                               atol=1e-5)
+    np.testing.assert_array_equal(tg(fc)[..., [0, 1, 5]], tg(fp)[..., [0, 1, 5]])
+    np.testing.assert_allclose(tg(fc)[..., 4], tg(fp)[..., 4], atol=1e-6)  # rho: k cancels up to rounding
+    with pytest.raises(ValueError, match="calibrated"):
+        make_belief_env(swarm_bench.make("catmouse-grid"), calibrated=True)

@@ -51,6 +51,20 @@ from swarm_bench.core.locality import same_component, within_radius
 
 #: Mahalanobis radius squared of the 95% ellipse of a 2-D Gaussian (chi^2_2 quantile).
 CHI2_95_2D = 5.991464547107979
+#: Covariance inflation of the calibrated Gaussian belief (``BeliefEnv(calibrated=True)``):
+#: the filter runs unchanged and agents (features, metrics) see ``N(mean, k * cov)``, with
+#: ``k`` fitted so that the 95% ellipse holds 95% of the true positions on
+#: catmouse-continuous-v0 (docs/beliefs.md, "Calibrated variant", gives the measurement).
+CALIBRATED_COV_SCALE = 2.0
+
+
+def inflate(b: GaussianBelief, scale: float) -> GaussianBelief:
+    """``b`` with every covariance multiplied by ``scale`` (> 0); means and ``caught`` kept.
+
+    The 95% ellipse of ``N(m, k S)`` is the ``chi^2_2`` quantile ``5.99 k`` ellipse of
+    ``N(m, S)``: for truths drawn from ``N(m, S)`` its coverage is ``1 - exp(-5.99 k / 2)``.
+    """
+    return b.replace(cov=b.cov * jnp.float32(scale))
 #: Polar quadrature of :func:`truncate_outside`: rings x angles nodes (144 points).
 QUADRATURE_RINGS = 12
 QUADRATURE_ANGLES = 12

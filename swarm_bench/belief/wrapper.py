@@ -81,11 +81,16 @@ class BeliefEnv(InnerStateWrapper):
             ``env.belief_target_moves`` if the task declares it, else 9.
         track_values: grid tasks: add the expected target-value map (tree strengths).
             Default: ``env.belief_track_values`` if declared, else False.
+        calibrated: continuous tasks: the agents see the filter's Gaussians with their
+            covariances times ``gaussian.CALIBRATED_COV_SCALE`` (features and metrics; the
+            filter itself runs unchanged), so the 95% ellipse holds about 95% of the true
+            positions (docs/beliefs.md); default False (the original belief, unchanged).
     """
 
     def __init__(self, env: Env, *, belief_radius: int | None = None, obs_std: float | None = None,
                  caught_hazard: float = 0.0, agent_moves: int | None = None,
-                 target_moves: int | None = None, track_values: bool | None = None):
+                 target_moves: int | None = None, track_values: bool | None = None,
+                 calibrated: bool = False):
         for attr in ("locality_view", "obs_radius", "world_size", "metric"):
             if not hasattr(env, attr):
                 raise ValueError(f"{getattr(env, 'task_id', env)}: the belief wrapper needs "
@@ -100,6 +105,12 @@ class BeliefEnv(InnerStateWrapper):
         self.comm_radius = getattr(env, "comm_radius", None)
         self.world_size = env.world_size
         self.caught_hazard = float(caught_hazard)
+        if calibrated and env.metric != "euclidean":
+            raise ValueError(f"{getattr(env, 'task_id', env)}: calibrated=True is an option of the "
+                             "Gaussian belief (continuous tasks); grid beliefs are already "
+                             "conservative (docs/beliefs.md); drop calibrated")
+        self.calibrated = bool(calibrated)
+        self.cov_scale = gaussian.CALIBRATED_COV_SCALE if self.calibrated else 1.0
         shapes = jax.eval_shape(lambda k: env.locality_view(env.reset(k)[0]), jax.random.key(0))
         self.n_targets = int(shapes.target_pos.shape[0])
         n = self.num_agents
@@ -170,7 +181,11 @@ class BeliefEnv(InnerStateWrapper):
 
     def belief_features(self, state: BeliefEnvState) -> jax.Array:
         """``[n_agents, feature_size]`` belief features of ``state`` (the obs tail)."""
-        return self._features(state.belief.b, self.env.locality_view(state.inner))
+        return self._features(self.exposed(state.belief.b), self.env.locality_view(state.inner))
+
+    def exposed(self, b: Any) -> Any:
+        """The belief the agents see: the filter's, covariances inflated when ``calibrated``."""
+        return gaussian.inflate(b, self.cov_scale) if self.calibrated else b
 
     # ------------------------------------------------------------------ internals
     def _masks(self, view, prev_active):
@@ -211,7 +226,7 @@ class BeliefEnv(InnerStateWrapper):
             if predict:
                 b = gaussian.predict(b, self._max_step, w, hazard)
             b = gaussian.filter_step(b, world_size=w, obs_var=self.obs_std ** 2, **kw)
-            met = gaussian.metrics(b, entity_pos, tracked)
+            met = gaussian.metrics(self.exposed(b), entity_pos, tracked)
         else:
             b = carry.b
             if predict:
@@ -219,7 +234,7 @@ class BeliefEnv(InnerStateWrapper):
                                         self.caught_hazard)
             b = categorical.filter_step(b, grid_size=self.grid_size, **kw)
             met = categorical.metrics(b, entity_pos, tracked, self.grid_size)
-        feats = self._features(b, view)
+        feats = self._features(self.exposed(b), view)
         obs = jnp.concatenate([ts.obs.astype(jnp.float32), feats], axis=-1)
         info = dict(ts.info)
         info.update(met)

@@ -31,10 +31,13 @@ QUALITY = ("calibration", "error", "nll")
 
 
 def belief_quality(task: str, comm_radius: float | None, policy: str = "greedy", episodes: int = 64,
-                   seed: int = 0, **overrides: Any) -> dict[str, float]:
+                   seed: int = 0, belief_options: dict[str, Any] | None = None,
+                   **overrides: Any) -> dict[str, float]:
     """Mean ``calibration``, ``error`` and ``nll`` over live agent-steps of ``episodes`` episodes.
 
-    ``comm_radius=None`` keeps the task's own radius. Shapes: one ``[episodes]`` batch.
+    ``comm_radius=None`` keeps the task's own radius; ``belief_options`` are
+    ``make_belief_env`` keyword arguments (e.g. ``{"calibrated": True}``). Shapes: one
+    ``[episodes]`` batch.
     """
     import jax
     import jax.numpy as jnp
@@ -44,7 +47,9 @@ def belief_quality(task: str, comm_radius: float | None, policy: str = "greedy",
 
     if comm_radius is not None:
         overrides = dict(overrides, comm_radius=comm_radius)
-    env = swarm_bench.make(task, belief=True, **overrides)
+    from swarm_bench.belief.wrapper import make_belief_env
+
+    env = make_belief_env(swarm_bench.make(task, **overrides), **(belief_options or {}))
     act = make_policy(policy, env)
     horizon = int(env.cfg.max_steps)
 
@@ -115,6 +120,8 @@ def main(argv: list[str] | None = None) -> None:
     p.add_argument("--policy", default="greedy", choices=("greedy", "random"))
     p.add_argument("--episodes", type=int, default=64)
     p.add_argument("--batch", type=int, default=0, help="batch of the step-cost timing (0: skip it)")
+    p.add_argument("--calibrated", action="store_true",
+                   help="also measure the calibrated Gaussian belief (continuous tasks)")
     p.add_argument("--out", default=None)
     a = p.parse_args(argv)
     import jax
@@ -126,6 +133,9 @@ def main(argv: list[str] | None = None) -> None:
                             "device": jax.devices()[0].device_kind, "jax": jax.__version__, "quality": {}}
     for label, radius in ((f"comm {own:g}", None), ("comm off", -1.0)):
         rows["quality"][label] = belief_quality(a.task, radius, a.policy, a.episodes)
+        if a.calibrated:
+            rows["quality"][f"{label}, calibrated"] = belief_quality(
+                a.task, radius, a.policy, a.episodes, belief_options={"calibrated": True})
     if a.batch:
         rows["steps_per_s"] = {"belief": step_cost(a.task, a.batch, belief=True),
                                "plain": step_cost(a.task, a.batch, belief=False), "batch": a.batch}
