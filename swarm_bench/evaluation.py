@@ -51,6 +51,7 @@ import jax.numpy as jnp
 import numpy as np
 
 from swarm_bench import stats
+from swarm_bench.core import numbers
 from swarm_bench.core.io import atomic_write_json
 
 #: Root of all evaluation keys (see the module docstring). Never used by training code.
@@ -357,8 +358,7 @@ def check_eval_settings(episodes: int, eval_seed: int = 0, gamma: float = 0.99, 
     for flag, value, hi in (("--episodes", episodes, MAX_EPISODES), ("--n-boot", n_boot, MAX_N_BOOT),
                             ("--seeds", key_sets, MAX_KEY_SETS)):
         if not 1 <= value <= hi:
-            got = str(value) if len(str(value)) <= 20 else f"a number of {len(str(value))} digits"
-            raise ValueError(f"{flag} must be in [1, {hi:,}], got {got}")
+            raise ValueError(f"{flag} must be in [1, {hi:,}], got {numbers.shown(value)}")
     if batch_size is not None and batch_size < 1:
         raise ValueError(f"--batch-size must be >= 1, got {batch_size}")
     if not 0.0 <= gamma <= 1.0:

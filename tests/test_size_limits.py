@@ -136,7 +136,7 @@ def test_option_caps_are_one_line_errors(tmp_path, capsys):
             (["eval", "catmouse-grid", "--policy", "greedy", "--seeds", "100000", "--out", str(run)],
              "--seeds must be in [1, 1,000]"),
             (["eval", "catmouse-grid", "--policy", "greedy", "--episodes", str(10 ** 400), "--out", str(run)],
-             "a number of 401 digits"),
+             "an integer of about 401 digits"),
             (["train", "catmouse-grid", "--seeds", "100000", "--out", str(tmp_path / "t")],
              f"--seeds must be in [1, {MAX_SEEDS}]"),
             (["render", "catmouse-grid", "--max-steps", "1000000000", "--out", str(tmp_path / "x.gif")],

@@ -83,10 +83,11 @@ def _policy_for(args: argparse.Namespace):
 def _check_length(args: argparse.Namespace, env, still: bool) -> None:
     """``ValueError`` when ``--max-steps`` passes the task's own episode limit, or a video's
     frames (``--episodes`` x steps) pass :data:`MAX_FRAMES`."""
+    from swarm_bench.core import numbers
+
     limit = int(getattr(env, "cfg", env).max_steps)
     if args.max_steps is not None and args.max_steps > limit:
-        got = str(args.max_steps) if len(str(args.max_steps)) <= 20 else "more"
-        raise ValueError(f"--max-steps {got} is past {env.task_id}'s own episode limit (max_steps {limit}); "
+        raise ValueError(f"--max-steps {numbers.shown(args.max_steps)} is past {env.task_id}'s own episode limit (max_steps {limit}); "
                          f"give at most {limit}, or leave it out")
     frames = args.episodes * (args.max_steps or limit)
     if not still and frames > MAX_FRAMES:
@@ -112,11 +113,13 @@ def run(args: argparse.Namespace) -> int:
     if ext in STILL_FORMATS and args.size is not None:
         raise ValueError(f"--size sets a video's board side; stills ({', '.join(STILL_FORMATS)}) are drawn at "
                          "the paper's figure size: drop --size, or write a .mp4 or .gif")
+    from swarm_bench.core import numbers
+
     for flag, value, low, high in (("--episodes", args.episodes, 1, MAX_EPISODES),
                                    ("--size", args.size, 32, MAX_SIZE), ("--max-steps", args.max_steps, 1, None)):
         if value is not None and (value < low or (high is not None and value > high)):
-            got = str(value) if len(str(value)) <= 20 else f"a number of {len(str(value))} digits"
-            raise ValueError(f"{flag} must be " + (f"in [{low}, {high}]" if high else f">= {low}") + f", got {got}")
+            raise ValueError(f"{flag} must be " + (f"in [{low}, {high}]" if high else f">= {low}")
+                             + f", got {numbers.shown(value)}")
     from swarm_bench.rendering.episodes import render_episodes
 
     env, act_fn, params = _policy_for(args)

@@ -69,10 +69,12 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
 
 
 def _check_args(args: argparse.Namespace) -> None:
+    from swarm_bench.core import numbers
+
     if args.devices is not None and args.devices < 1:
         raise ValueError(f"--devices must be >= 1, got {args.devices}")
     if args.steps is not None and args.steps < 1:
-        raise ValueError(f"--steps must be >= 1, got {_shown(args.steps)}")
+        raise ValueError(f"--steps must be >= 1, got {numbers.shown(args.steps)}")
     if args.resume is not None:
         if args.task is not None or args.overrides:
             raise ValueError("--resume DIR takes its task, algorithm and overrides from DIR/config.json; "
@@ -91,7 +93,7 @@ def _check_args(args: argparse.Namespace) -> None:
 
     if not 1 <= args.seeds <= MAX_SEEDS:
         raise ValueError(f"--seeds must be in [1, {MAX_SEEDS}] (they train in one program), got "
-                         f"{_shown(args.seeds)}; split more seeds over several runs")
+                         f"{numbers.shown(args.seeds)}; split more seeds over several runs")
     if args.seed < 0:
         raise ValueError(f"--seed must be >= 0, got {args.seed}")
     if args.eval_every is not None and args.eval_every < 1:
@@ -201,9 +203,11 @@ def _check_resume(args: argparse.Namespace, run_dir: Path, run_cfg: dict) -> Non
             "--eval-every": run_cfg["eval_every"], "--eval-episodes": run_cfg["eval_episodes"]}
     given = {"--algo": args.algo, "--seeds": args.seeds, "--seed": args.seed, "--eval-every": args.eval_every,
              "--eval-episodes": args.eval_episodes}
+    from swarm_bench.core import numbers
+
     for flag, value in given.items():
         if value is not None and value != have[flag]:
-            raise ValueError(f"{flag} {_shown(value) if isinstance(value, int) else value} conflicts with the run "
+            raise ValueError(f"{flag} {numbers.shown(value) if isinstance(value, int) else value} conflicts with the run "
                              f"in {run_dir} ({flag} {have[flag]}, its config.json); a resume continues that "
                              f"run: drop {flag}, or train a new run with --out")
 
@@ -217,9 +221,3 @@ def _logger_names(values: list[str] | None) -> list[str]:
     if bad:
         raise ValueError(f"unknown --logger {', '.join(map(repr, bad))}; choose from {', '.join(LOGGERS)}")
     return names
-
-
-def _shown(value: int) -> str:
-    """An integer option's value for a message: itself, or its size when longer than 20 digits."""
-    text = str(value)
-    return text if len(text) <= 20 else f"a number of {len(text)} digits"
