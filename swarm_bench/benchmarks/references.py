@@ -90,7 +90,7 @@ def compare(task: str, overrides: dict[str, Any], episodes: int, eval_seed: int 
             gs = env.global_state(state)
             a = jnp.where(use_greedy, greedy(None, obs, gs, k, state=state).astype(jnp.float32),
                           rand(None, obs, gs, k).astype(jnp.float32))
-            a = a.astype(env.action_space.dtype)
+            a = a.astype(jnp.int32 if hasattr(env.action_space, "n") else jnp.float32)  # x64 is off
             new, ts = env.step(state, a)
             ret = ret + jnp.where(done, 0.0, jnp.sum(ts.reward))
             keep = lambda old, x: jax.tree.map(lambda o, y: jnp.where(done, o, y), old, x)  # noqa: E731
