@@ -31,6 +31,7 @@ nav:
   - Gallery: gallery.md
   - Baselines and results: baselines.md
   - Experiments: experiments.md
+  - GPU jobs: gpu-jobs.md
   - Leaderboard: leaderboard.md
   - Performance: performance.md
   - Reliability: reliability.md
