@@ -13,6 +13,7 @@ a problem at its JSON path and becomes NaN in the result, so no later check ever
 
 from __future__ import annotations
 
+import gc
 import json
 import math
 from typing import Any
@@ -79,6 +80,19 @@ def parse_json_strict(data: bytes, name: str, probs: Problems) -> tuple[bool, An
         probs.add(name, too_deep, f"flatten {name}: no legitimate entry nests more than a few levels or "
                   "holds that many keys")
         return False, None
+    # The cyclic garbage collector is paused while the tree is built: tens of thousands of
+    # new containers (a file of 87,000 empty objects) otherwise trigger full collections
+    # over the growing tree again and again; JSON builds no cycles, so nothing is lost.
+    was_enabled = gc.isenabled()
+    gc.disable()
+    try:
+        return _parse(text, name, probs)
+    finally:
+        if was_enabled:
+            gc.enable()
+
+
+def _parse(text: str, name: str, probs: Problems) -> tuple[bool, Any]:
     try:
         obj = json.loads(text, object_pairs_hook=_pairs_hook, parse_constant=_NonFinite,
                          parse_int=_parse_int, parse_float=_parse_float)
@@ -94,34 +108,46 @@ def parse_json_strict(data: bytes, name: str, probs: Problems) -> tuple[bool, An
             probs.add(where, what, "write finite numbers of ordinary size only; NaN, Infinity and magnitudes "
                                    "beyond 1e300 are no result (a diverged run must be fixed, not submitted)")
 
-    def clean(x: Any, where: str) -> Any:
-        if isinstance(x, _NonFinite):
-            number_problem(where, f"non-finite number literal {x.literal}")
-            return math.nan
-        if isinstance(x, _LongNumber):
-            number_problem(where, f"{x.literal} is too long (at most {numbers.MAX_NUMBER_TEXT}): no result "
-                           "needs that many digits")
-            return math.nan
-        if isinstance(x, float) and not math.isfinite(x):
-            number_problem(where, f"number {x} is not finite (it overflows a double)")
-            return math.nan
-        if isinstance(x, int | float) and not isinstance(x, bool) and numbers.problem(x) is not None:
-            number_problem(where, f"number {numbers.problem(x)}")
-            return math.nan
-        if isinstance(x, _Obj):
+    def at(path: tuple) -> str:
+        # Paths are rendered only for a problem: building the text of every key's path cost
+        # more than the rest of the walk (87,000 empty objects: 0.7 s of a 2 s check).
+        where = "$"
+        for step in path:
+            where = _child(where, step)
+        return where
+
+    def clean(x: Any, path: tuple) -> Any:
+        t = type(x)  # exact types: json builds only these, and type() is cheaper than isinstance
+        if t is _Obj:
             for k in x.dups:
                 dup_count[0] += 1
                 if dup_count[0] <= MAX_LISTED_NUMBER_PROBLEMS:
-                    probs.add(_child(where, k[:80]),
+                    probs.add(at((*path, k[:80])),
                               f"duplicate key {k[:80]!r} (JSON readers disagree on which value wins)",
                               "keep exactly one entry for this key")
-            return {k: clean(v, _child(where, k)) for k, v in x.items()}
-        if isinstance(x, list):
-            return [clean(v, _child(where, i)) for i, v in enumerate(x)]
+            return {k: clean(v, (*path, k)) for k, v in x.items()}
+        if t is list:
+            return [clean(v, (*path, i)) for i, v in enumerate(x)]
+        if t is float or t is int:
+            why = numbers.problem(x)
+            if why is None:
+                return x
+            if t is float and not math.isfinite(x):
+                number_problem(at(path), f"number {x} is not finite (it overflows a double)")
+            else:
+                number_problem(at(path), f"number {why}")
+            return math.nan
+        if t is _NonFinite:
+            number_problem(at(path), f"non-finite number literal {x.literal}")
+            return math.nan
+        if t is _LongNumber:
+            number_problem(at(path), f"{x.literal} is too long (at most {numbers.MAX_NUMBER_TEXT}): no "
+                           "result needs that many digits")
+            return math.nan
         return x
 
     dup_count = [0]
-    obj = clean(obj, "$")
+    obj = clean(obj, ())
     if dup_count[0] > MAX_LISTED_NUMBER_PROBLEMS:
         probs.add("$", f"... and {dup_count[0] - MAX_LISTED_NUMBER_PROBLEMS} more duplicate keys "
                   "(not listed)",
