@@ -187,3 +187,48 @@ def test_a_job_without_its_arguments_says_how_to_run_it():
     r = subprocess.run(["bash", str(ROOT / "scripts/gpu/paper.sh")], capture_output=True, text=True,
                        cwd=ROOT, timeout=60)
     assert r.returncode == 2 and "usage: bash scripts/gpu/paper.sh STATE_DIR OUT_DIR" in r.stderr
+
+
+def test_refresh_references_recomputes_stale_runs_once_per_setting(tmp_path, monkeypatch):
+    import swarm_bench
+    from swarm_bench.baselines import curves
+    from swarm_bench.experiments import report
+    from swarm_bench.experiments.runner import DONE_NAME, run_dir_of, write_plan
+    from swarm_bench.experiments.spec import load_plan
+
+    toml = tmp_path / "e.toml"
+    toml.write_text('format = "swarm-bench-experiment-v1"\ntitle = "t"\nseeds = 2\nenv_steps = 4096\n'
+                    'eval_episodes = 4\ntasks = ["catmouse-grid"]\nalgorithms = ["ippo", "ippo-belief", "mappo"]\n'
+                    '[[experiment]]\nname = "x"\nvariants = [{ n_cats = 2 }, { n_cats = 3 }]\n'
+                    'labels = ["2", "3"]\n')
+    plan = load_plan(toml)
+    out = tmp_path / "out"
+    write_plan(out, plan)
+    for rid, cells in plan.runs().items():
+        c = cells[0]
+        env = swarm_bench.make(c.task, **dict(c.task_overrides))
+        d = run_dir_of(out, rid)
+        d.mkdir(parents=True)
+        cfg = {"task_id": c.task, "task_overrides": dict(c.task_overrides), "task_config_hash": env.config_hash,
+               "eval_seed": 0, "eval_episodes": 4, "belief": c.algo == "ippo-belief", "seeds": [0, 1]}
+        (d / "config.json").write_text(json.dumps(cfg))
+        (d / DONE_NAME).write_text(json.dumps({"run_id": rid}))
+        # An older reference policy's cache: no reference_version in its ident.
+        (d / curves.REFERENCE_FILE).write_text(json.dumps({"ident": {}, "team_return": {"greedy": -1e9}}))
+    calls = []
+
+    def fake(run_dir, run_cfg, env):
+        calls.append(run_cfg["task_overrides"]["n_cats"])
+        refs = {"greedy": float(run_cfg["task_overrides"]["n_cats"]), "random": 0.0}
+        ident = {"task_config_hash": run_cfg["task_config_hash"], "eval_seed": 0, "episodes": 4,
+                 "reference_version": curves.REFERENCE_VERSION}
+        (Path(run_dir) / curves.REFERENCE_FILE).write_text(json.dumps({"ident": ident, "team_return": refs}))
+        return refs
+
+    monkeypatch.setattr(curves, "reference_returns", fake)
+    assert report.refresh_references(out, log=lambda s: None) == 6
+    assert sorted(calls) == [2, 3]  # one evaluation per setting, belief or not
+    for rid, cells in plan.runs().items():
+        refs = json.loads((run_dir_of(out, rid) / curves.REFERENCE_FILE).read_text())["team_return"]
+        assert refs["greedy"] == dict(cells[0].task_overrides)["n_cats"]
+    assert report.refresh_references(out, log=lambda s: None) == 0  # all fresh now

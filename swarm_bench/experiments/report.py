@@ -180,8 +180,9 @@ def refresh_references(out: str | Path, log=print) -> int:
     :data:`swarm_bench.baselines.curves.REFERENCE_VERSION`); returns how many were stale.
 
     Runs of one task setting share one evaluation (same task config, evaluation seed and
-    episode count give the same references), so a grid of 120 runs evaluates each of its
-    distinct settings once. ``ValueError`` when a run's task definition changed since it ran.
+    episode count give the same references, with or without the belief wrapper), so a
+    grid of 120 runs evaluates each of its 36 distinct settings once. ``ValueError`` when a
+    run's task definition changed since it ran.
     """
     import shutil
 
@@ -191,7 +192,7 @@ def refresh_references(out: str | Path, log=print) -> int:
     out = Path(out)
     plan = read_plan(out)
     done_by_key: dict[tuple, Path] = {}
-    stale = 0
+    stale: list[tuple[Path, dict[str, Any], tuple]] = []
     for rid in sorted(r for r in plan.runs() if status(out, r) == "done"):
         d = run_dir_of(out, rid)
         cfg = json.loads((d / "config.json").read_text())
@@ -199,15 +200,20 @@ def refresh_references(out: str | Path, log=print) -> int:
             cached = json.loads((d / REFERENCE_FILE).read_text()).get("ident", {})
         except (OSError, ValueError, AttributeError):
             cached = {}
+        # The belief wrapper adds observation features but neither dynamics nor random
+        # draws, so a scripted policy scores the same with it and without it.
+        key = (cfg["task_config_hash"], int(cfg["eval_seed"]), int(cfg["eval_episodes"]))
         if cached.get("reference_version") == REFERENCE_VERSION:
+            done_by_key.setdefault(key, d)
             continue
-        stale += 1
-        key = (cfg["task_config_hash"], bool(cfg.get("belief")), int(cfg["eval_seed"]), int(cfg["eval_episodes"]))
+        stale.append((d, cfg, key))
+    for d, cfg, key in stale:
+        rid = d.name
         if key in done_by_key:
             shutil.copyfile(done_by_key[key] / REFERENCE_FILE, d / (REFERENCE_FILE + ".tmp"))
             (d / (REFERENCE_FILE + ".tmp")).replace(d / REFERENCE_FILE)
             continue
-        env = swarm_bench.make(cfg["task_id"], belief=bool(cfg.get("belief")), **cfg["task_overrides"])
+        env = swarm_bench.make(cfg["task_id"], **cfg["task_overrides"])  # no belief: same returns, less work
         if env.config_hash != cfg["task_config_hash"]:
             raise ValueError(f"{d}: task {cfg['task_id']} changed since this run (config hash "
                              f"{env.config_hash}, the run's {cfg['task_config_hash']}); its references "
@@ -215,7 +221,7 @@ def refresh_references(out: str | Path, log=print) -> int:
         refs = reference_returns(d, cfg, env)
         done_by_key[key] = d
         log(f"references of {rid}: " + ", ".join(f"{k} {v:.2f}" for k, v in sorted(refs.items())))
-    return stale
+    return len(stale)
 
 
 def _setting_title(task: str, rules: str, variant: str) -> str:
