@@ -190,3 +190,30 @@ def write_comparison(run_dirs: list[str | Path], out: str | Path, labels: list[s
     """Draw :func:`comparison_figure` to ``out`` (``.png``, ``.svg`` or ``.pdf``, or a stem
     for all three); returns the paths written."""
     return save_figure(comparison_figure(run_dirs, labels, estimator, title), out)
+
+
+def reference_line(run_dir: Path, eval_obj: dict[str, Any] | None = None) -> str | None:
+    """One line putting a run's final team return beside its scripted references.
+
+    ``"team return 12.3 IQM [10.1, 14.0]; scripted on evaluation key set 0 (100 episodes):
+    greedy -29.7, random -40"``, from an ``eval.json`` object (default: the
+    run's own) and the run's cached ``reference_returns.json``. None when either is
+    missing or they were evaluated from different evaluation seeds (then they are not
+    comparable on the same keys).
+    """
+    run_dir = Path(run_dir)
+    try:
+        if eval_obj is None:
+            eval_obj = json.loads((run_dir / "eval.json").read_text())
+        tr = eval_obj["summary"]["team_return"]
+        refs = json.loads((run_dir / REFERENCE_FILE).read_text())
+        if int(refs["ident"]["eval_seed"]) != int(eval_obj["metadata"]["eval_seed"]):
+            return None
+        team, eps = refs["team_return"], int(refs["ident"]["episodes"])
+        head = (f"team return {float(tr['iqm']):.4g} IQM [{float(tr['iqm_ci95'][0]):.4g}, "
+                f"{float(tr['iqm_ci95'][1]):.4g}]")
+        tail = ", ".join(f"{k} {float(team[k]):.4g}" for k in ("greedy", "random") if k in team)
+    except (OSError, ValueError, KeyError, TypeError, IndexError):
+        return None
+    seed = int(refs["ident"]["eval_seed"])
+    return f"{head}; scripted on evaluation key set {seed} ({eps} episodes): {tail}"

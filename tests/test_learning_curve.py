@@ -144,3 +144,18 @@ def test_write_learning_curve_and_cached_reference_returns(tmp_path, monkeypatch
     with pytest.raises(AssertionError, match="recomputed"):
         curves.reference_returns(tmp_path, cfg, env)
     assert curves.reference_returns(tmp_path, {**cfg, "eval_episodes": 0}, env) == {}
+
+
+def test_reference_line_puts_the_run_beside_greedy_and_random(tmp_path):
+    summary = {"team_return": {"iqm": 1.5, "iqm_ci95": [1.0, 2.0]}}
+    (tmp_path / "eval.json").write_text(json.dumps({"summary": summary, "metadata": {"eval_seed": 3}}))
+    assert curves.reference_line(tmp_path) is None  # no references cached yet
+    ident = {"task_config_hash": "h", "eval_seed": 3, "episodes": 100}
+    (tmp_path / curves.REFERENCE_FILE).write_text(
+        json.dumps({"ident": ident, "team_return": {"greedy": -29.7, "random": -40.0}}))
+    line = curves.reference_line(tmp_path)
+    assert line == ("team return 1.5 IQM [1, 2]; scripted on evaluation key set 3 (100 episodes): "
+                    "greedy -29.7, random -40")
+    # Another key set's evaluation is not put beside them.
+    other = {"summary": summary, "metadata": {"eval_seed": 4}}
+    assert curves.reference_line(tmp_path, other) is None

@@ -86,6 +86,11 @@ def run(args: argparse.Namespace) -> int:
         obj, path = write_run_eval(args.target, args.out, overrides=parse_cli_overrides(args.override),
                                    warn=lambda msg: print(f"warning: {msg}", file=sys.stderr), **settings)
     print(format_summary(obj["summary"]))
+    from swarm_bench.baselines.curves import reference_line
+
+    line = reference_line(args.target, obj) if args.policy is None and not args.override else None
+    if line:  # the run's own settings: its cached references share these evaluation keys
+        print(line)
     print(f"wrote {path}")
     return 0
 

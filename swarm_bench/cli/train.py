@@ -186,6 +186,11 @@ def _train(args: argparse.Namespace, progress: bool, logger_names: list[str], op
         start_run(run_dir, run_cfg, env, setup, progress=progress,
                   loggers=(lambda step: loggers_for(run_dir, run_cfg, step)) if logger_names else None)
     print(f"done: {run_dir}")
+    from swarm_bench.baselines.curves import reference_line
+
+    line = reference_line(run_dir)
+    if line:  # the trained policy beside greedy and random, so a user sees where it stands
+        print(f"final evaluation: {line}")
     if args.video:
         from swarm_bench.baselines.video import write_run_video
 
