@@ -86,13 +86,30 @@ def test_memory_estimate_parts_and_growth(small):
     assert fit_batch(10**12, 10**9) == 1
 
 
-def test_warp_printing_is_off_by_default():
-    """Warp's kernels print nothing unless SWARM_BENCH_WARP_WARNINGS=1 (needs warp-lang to build
-    the Warp model, on any machine: no GPU is used)."""
-    pytest.importorskip("warp")
-    from swarm_bench._mjx import mjx
+def test_warp_printing_is_turned_off_and_nothing_else_changes():
+    """warp_quiet sets the Warp options' warn_overflow to 0 and keeps every other field.
 
-    env = swarm_bench.make("catmouse-continuous-v1", n_cats=3, n_mice=2, impl="jax")
-    model = mjx.put_model(env.mj_model, impl="warp")
-    assert model.opt._impl.warn_overflow != 0
-    assert contact.warp_quiet(model).opt._impl.warn_overflow == 0
+    Checked on stand-ins with the same nested ``replace`` shape as an MJX Warp model
+    (``model.opt._impl.warn_overflow``), so it runs where warp-lang is not installed (CI);
+    the Warp model itself is exercised by scripts/gpu/bench.sh on the GPU machine."""
+    import dataclasses
+
+    @dataclasses.dataclass(frozen=True)
+    class _Node:
+        fields: dict
+
+        def replace(self, **kw):
+            return _Node({**self.fields, **kw})
+
+        def __getattr__(self, name):
+            try:
+                return self.__dict__["fields"][name]
+            except KeyError:
+                raise AttributeError(name) from None
+
+    impl = _Node({"warn_overflow": 7, "iterations": 1})
+    model = _Node({"opt": _Node({"_impl": impl, "timestep": 0.025}), "nbody": 25})
+    quiet = contact.warp_quiet(model)
+    assert quiet.opt._impl.warn_overflow == 0
+    assert quiet.opt._impl.iterations == 1 and quiet.opt.timestep == 0.025 and quiet.nbody == 25
+    assert model.opt._impl.warn_overflow == 7  # the input is not changed
