@@ -31,6 +31,7 @@ nav:
   - Gallery: gallery.md
   - Baselines and results: baselines.md
   - Experiments: experiments.md
+  - "Results: the paper's suite": results/paper.md
   - GPU jobs: gpu-jobs.md
   - Leaderboard: leaderboard.md
   - Performance: performance.md
