@@ -105,7 +105,8 @@ def _payload(data: bytes, what: str) -> dict[str, Any]:
         raise CorruptCheckpoint(f"{what} is not a {FORMAT} file (corrupt, written by something else or by a "
                                 "swarm-bench without checkpoint digests)")
     if hashlib.sha256(outer["body"]).hexdigest() != outer.get("sha256"):
-        raise CorruptCheckpoint(f"{what} is corrupt: its contents do not match the sha256 digest stored in it")
+        raise CorruptCheckpoint(f"{what} is corrupt: its contents do not match the sha256 digest "
+                                "stored in it")
     try:
         payload = serialization.msgpack_restore(outer["body"])
     except Exception as exc:
@@ -207,7 +208,8 @@ def load_latest(ckpt_dir: str | os.PathLike, template: Any, fallback: bool = Fal
 
     Raises ``ValueError`` (one line, naming the file) when there is none or the newest is
     corrupt, or when the update stored inside a checkpoint differs from its file name (the
-    stored update is the truth: a renamed file never passes for a later update). With ``fallback`` a corrupt checkpoint is skipped with a warning (``warn``,
+    stored update is the truth: a renamed file never passes for a later update). With ``fallback``
+    a corrupt checkpoint is skipped with a warning (``warn``,
     default :func:`warnings.warn`) and the next older one is tried; ``ValueError`` when
     none is intact. A checkpoint that does not fit ``template`` (another config) always
     raises: falling back past it would hide a mixed-up run directory.

@@ -20,7 +20,6 @@ from swarm_bench.baselines.run_dir import make_run_config
 from swarm_bench.baselines.train import Setup, make_setup
 from swarm_bench.registry import TaskSpec, make_resolved, resolve, resolved_config
 
-
 #: Most seeds of one run: they train in one vmapped program, and each is a row of every array.
 MAX_SEEDS = 1024
 
@@ -61,7 +60,9 @@ def default_total_steps() -> int:
     return DEFAULT_STEPS_CPU if jax.default_backend() == "cpu" else DEFAULT_STEPS_ACCEL
 
 
-def split_overrides(task: str | TaskSpec, items: dict[str, Any], algo: str) -> tuple[dict[str, Any], dict[str, Any]]:
+def split_overrides(
+    task: str | TaskSpec, items: dict[str, Any], algo: str
+) -> tuple[dict[str, Any], dict[str, Any]]:
     """Route ``key=value`` overrides to the task or the algorithm config: ``(task_ov, algo_ov)``.
 
     ``task`` is a task id or its resolved :class:`~swarm_bench.registry.TaskSpec`. A
@@ -96,7 +97,8 @@ def split_overrides(task: str | TaskSpec, items: dict[str, Any], algo: str) -> t
             # params and the algorithm's own TOML defaults, not the config classes'.
             raise ValueError(
                 f"unknown override {key!r}: neither a parameter of task {spec.task_id} nor of algorithm "
-                f"{algo}.{did_you_mean(key, sorted(task_keys | algo_keys))}\nTask keys:\n{valid_keys_message(resolved_config(spec, {}))}\n"
+                f"{algo}.{did_you_mean(key, sorted(task_keys | algo_keys))}\nTask keys:\n"
+                f"{valid_keys_message(resolved_config(spec, {}))}\n"
                 f"Algorithm keys:\n{valid_keys_message(algo_config(algo))}"
             )
     return task_ov, algo_ov
@@ -157,7 +159,6 @@ def prepare_run(task: str, overrides: dict[str, Any], algo: str = "ippo", seeds:
 
     from swarm_bench.baselines.config import algo_config
     from swarm_bench.baselines.parallel import make_placement
-
     from swarm_bench.baselines.run_dir import check_new_run_dir
 
     if out is not None:

@@ -258,9 +258,11 @@ def extend_run_config(run_dir: Path, run_cfg: dict[str, Any], total_steps: int, 
         raise ValueError(f"the run in {run_dir} anneals its learning rate to 0 over its {old} updates "
                          f"(anneal_lr=true), so extending it would change the updates already made; {fix}")
     chunk = int(algo_cfg.get("chunk_updates") or 1)
-    if old % chunk and any(r.get("update") == old for r in read_jsonl(run_dir / "metrics.jsonl", what="run log")
+    if old % chunk and any(r.get("update") == old
+                           for r in read_jsonl(run_dir / "metrics.jsonl", what="run log")
                            if isinstance(r, dict)):
-        raise ValueError(f"the run in {run_dir} ended on a short last chunk (update {old}, chunks of {chunk}), so "
+        raise ValueError(f"the run in {run_dir} ended on a short last chunk (update {old}, "
+                         f"chunks of {chunk}), so "
                          f"its logs cannot continue on the chunk schedule of a longer run; {fix}")
     ext = {**run_cfg, "total_steps": int(total_steps), "num_updates": new,
            "extended": [*run_cfg.get("extended", []), {"from_steps": int(run_cfg["total_steps"]),
@@ -297,7 +299,8 @@ def check_run_files(run_dir: Path, run_cfg: dict[str, Any]) -> None:
         return
     first = chunk_end(0, int(run_cfg["algo_config"].get("chunk_updates") or 1), int(run_cfg["num_updates"]))
     first_step = first * int(run_cfg["steps_per_update"])
-    past = [name for name, key, limit in (("metrics.jsonl", "update", first), (EPISODES_FILE, "update", first),
+    past = [name for name, key, limit in (("metrics.jsonl", "update", first),
+                                          (EPISODES_FILE, "update", first),
                                           ("eval_history.jsonl", "step", first_step))
             if any(not isinstance(r, dict) or not isinstance(r.get(key), int) or r[key] > limit
                    for r in read_jsonl(run_dir / name, what="run log"))]

@@ -83,8 +83,8 @@ def run_all(out: Path, seeds: int, steps: dict[str, int], episodes: int,
     """Train/evaluate everything into ``out``; returns the Markdown table."""
     import jax
 
-    from swarm_bench.baselines.driver import start_run
     from swarm_bench.baselines.create_run import prepare_run
+    from swarm_bench.baselines.driver import start_run
     from swarm_bench.evaluation import evaluate_scripted
 
     device = jax.devices()[0].device_kind

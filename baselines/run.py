@@ -52,9 +52,10 @@ from swarm_bench.baselines.run_eval import evaluate_run_dir, run_evaluator, writ
 from swarm_bench.baselines.transfer import load_policy_at, typed_overrides
 from swarm_bench.baselines.video import VIDEO_NAME, write_run_video
 
-__all__ = ["LOCK_NAME", "RUN_FORMAT", "VIDEO_NAME", "ResolvedTask", "build_from_config", "check_checkpoint",
-           "check_new_run_dir", "checkpoint_meta", "config_digest", "default_total_steps", "device_description",
-           "evaluate_run_dir", "load_policy", "load_policy_at", "load_run", "make_act_fn", "make_run_config",
+__all__ = ["LOCK_NAME", "RUN_FORMAT", "VIDEO_NAME", "ResolvedTask", "build_from_config",
+           "check_checkpoint", "check_new_run_dir", "checkpoint_meta", "config_digest",
+           "default_total_steps", "device_description", "evaluate_run_dir", "load_policy",
+           "load_policy_at", "load_run", "make_act_fn", "make_run_config",
            "new_run", "prepare_run", "read_run_config", "resolve_task", "run_evaluator", "run_lock",
            "seed_slice", "split_overrides", "state_template", "typed_overrides", "versions",
            "write_run_eval", "write_run_video"]

@@ -122,7 +122,8 @@ def write_run_eval(run_dir: str | os.PathLike, out: str | os.PathLike | None = N
         if out is None:
             out = os.path.join(run_dir, evaluation.transfer_dir_name(overrides, episodes, eval_seed, gamma))
         elif os.path.realpath(out) == os.path.realpath(run_dir):
-            default = os.path.join(run_dir, evaluation.transfer_dir_name(overrides, episodes, eval_seed, gamma))
+            default = os.path.join(run_dir,
+                                   evaluation.transfer_dir_name(overrides, episodes, eval_seed, gamma))
             raise ValueError(f"--out {out} is the run itself: an evaluation with --override goes elsewhere "
                              f"(the run's eval.json holds its own task's results); drop --out for {default} "
                              "or give another directory")
@@ -131,7 +132,8 @@ def write_run_eval(run_dir: str | os.PathLike, out: str | os.PathLike | None = N
         # rather than refuse (or drop them), this one gets a folder of its own in the run.
         out = os.path.join(run_dir, evaluation.other_eval_dir(episodes, eval_seed, gamma))
     target = os.fspath(out) if out is not None else run_dir
-    evaluation.check_eval_target(run_dir, target, episodes, eval_seed, gamma)  # refuse early, not after minutes
+    # refuse early, not after minutes
+    evaluation.check_eval_target(run_dir, target, episodes, eval_seed, gamma)
     if os.path.realpath(target) != os.path.realpath(run_dir) and is_locked(run_dir):
         # (Into the run itself the lock refuses it.) Evaluating a run mid-training is allowed, but
         # its newest checkpoint is not the final policy: say so.

@@ -25,7 +25,8 @@ def typed_overrides(run_cfg: dict[str, Any], overrides: dict[str, Any]) -> dict[
     return {k: getattr(cfg, k) for k in overrides}
 
 
-def load_policy_at(run_dir: str | os.PathLike, overrides: dict[str, Any], run_cfg: dict[str, Any] | None = None):
+def load_policy_at(run_dir: str | os.PathLike, overrides: dict[str, Any],
+                   run_cfg: dict[str, Any] | None = None):
     """A run's trained policy, unchanged, on its task with other settings (e.g. another swarm size).
 
     ``overrides`` (task parameters, e.g. ``{"n_cats": 256, "n_mice": 128}``) are applied over

@@ -92,9 +92,10 @@ def test_benchmarks_live_in_one_place():
 
 
 #: The modules that know a run directory, one concept each (baselines/run.py re-exports them).
-RUN_MODULES = ("swarm_bench.baselines.run", "swarm_bench.baselines.run_dir", "swarm_bench.baselines.checkpoint",
-               "swarm_bench.baselines.create_run", "swarm_bench.baselines.loading",
-               "swarm_bench.baselines.transfer", "swarm_bench.baselines.run_eval", "swarm_bench.baselines.video")
+RUN_MODULES = ("swarm_bench.baselines.run", "swarm_bench.baselines.run_dir",
+               "swarm_bench.baselines.checkpoint", "swarm_bench.baselines.create_run",
+               "swarm_bench.baselines.loading", "swarm_bench.baselines.transfer",
+               "swarm_bench.baselines.run_eval", "swarm_bench.baselines.video")
 
 
 def test_run_directories_have_one_owner():

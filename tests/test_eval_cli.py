@@ -106,8 +106,8 @@ def test_run_dir_eval(tmp_path, monkeypatch, capsys):
     # Earlier steps made differently (other episode count / key set) are dropped.
     path = str(run_dir / "eval.json")
     same = (6, 0, 0.99)  # episodes, eval seed, gamma
-    assert sorted(evaluation.earlier_steps(path, "catmouse-grid-v0", "fake-algo", env.config_hash, *same)[3]) \
-        == [500, 1234]
+    assert sorted(evaluation.earlier_steps(path, "catmouse-grid-v0", "fake-algo", env.config_hash,
+                                           *same)[3]) == [500, 1234]
     for other in ((7, 0, 0.99), (6, 1, 0.99)):
         assert evaluation.earlier_steps(path, "catmouse-grid-v0", "fake-algo", env.config_hash, *other) == {}
     assert evaluation.earlier_steps(path, "catmouse-grid-v0", "fake-algo", "otherhash", *same) == {}

@@ -198,7 +198,8 @@ def test_refresh_references_recomputes_stale_runs_once_per_setting(tmp_path, mon
 
     toml = tmp_path / "e.toml"
     toml.write_text('format = "swarm-bench-experiment-v1"\ntitle = "t"\nseeds = 2\nenv_steps = 4096\n'
-                    'eval_episodes = 4\ntasks = ["catmouse-grid"]\nalgorithms = ["ippo", "ippo-belief", "mappo"]\n'
+                    'eval_episodes = 4\ntasks = ["catmouse-grid"]\n'
+                    'algorithms = ["ippo", "ippo-belief", "mappo"]\n'
                     '[[experiment]]\nname = "x"\nvariants = [{ n_cats = 2 }, { n_cats = 3 }]\n'
                     'labels = ["2", "3"]\n')
     plan = load_plan(toml)
@@ -209,7 +210,8 @@ def test_refresh_references_recomputes_stale_runs_once_per_setting(tmp_path, mon
         env = swarm_bench.make(c.task, **dict(c.task_overrides))
         d = run_dir_of(out, rid)
         d.mkdir(parents=True)
-        cfg = {"task_id": c.task, "task_overrides": dict(c.task_overrides), "task_config_hash": env.config_hash,
+        cfg = {"task_id": c.task, "task_overrides": dict(c.task_overrides),
+               "task_config_hash": env.config_hash,
                "eval_seed": 0, "eval_episodes": 4, "belief": c.algo == "ippo-belief", "seeds": [0, 1]}
         (d / "config.json").write_text(json.dumps(cfg))
         (d / DONE_NAME).write_text(json.dumps({"run_id": rid}))

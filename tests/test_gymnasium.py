@@ -93,7 +93,8 @@ def test_usage_table_lists_every_registered_gymnasium_id():
     table = dict(re.findall(row, section, re.M))
     registered = {spec.kwargs["task_id"]: gid for gid, spec in gymnasium.registry.items()
                   if gid.startswith("swarm_bench/")}
-    assert len(registered) >= 5 and table == registered, f"docs/usage.md lists {table}, registered: {registered}"
+    assert len(registered) >= 5 and table == registered, (
+        f"docs/usage.md lists {table}, registered: {registered}")
 
 
 def test_import_registers_without_heavy_imports():

@@ -127,7 +127,8 @@ def test_unknown_logger_is_one_clear_error(tmp_path, capsys):
 
 
 def test_tensorboard_extra_gives_the_tensorboard_command():
-    """docs/usage.md says: pip install '.[tensorboard,wandb]' (from the clone), then run 'tensorboard --logdir'."""
+    """docs/usage.md says: pip install '.[tensorboard,wandb]' (from the clone), then run
+    'tensorboard --logdir'."""
     import re
     import tomllib
     from pathlib import Path

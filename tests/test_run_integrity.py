@@ -267,7 +267,8 @@ FAULTS = {
     "metrics.jsonl a folder": (lambda d: _to_dir(d / "metrics.jsonl"), "metrics.jsonl is a directory"),
     "train_episodes.jsonl a folder": (lambda d: _to_dir(d / "train_episodes.jsonl"),
                                       "train_episodes.jsonl is a directory"),
-    "every checkpoint corrupt": (lambda d: [_flip_array_byte(c) for c in ckpt.list_checkpoints(d / "checkpoints")],
+    "every checkpoint corrupt": (lambda d: [_flip_array_byte(c)
+                                            for c in ckpt.list_checkpoints(d / "checkpoints")],
                                  "no intact checkpoint left"),
     "newest checkpoint corrupt": (lambda d: [_flip_array_byte(c) for c in _ckpts(d)[-1:]], None),
     "oldest checkpoint renamed newest": (
@@ -329,9 +330,11 @@ def test_a_renamed_checkpoint_is_refused_by_its_stored_update(run, tmp_path):
     ckpts = ckpt.list_checkpoints(d / "checkpoints")
     ckpts[-1].unlink()
     moved = ckpts[0].rename(d / "checkpoints" / f"ckpt_{UPDATES + 5:08d}.msgpack")
-    with pytest.raises(ValueError, match=rf"holds update {UPDATES - 2} but its name says {UPDATES + 5}") as err:
+    with pytest.raises(ValueError,
+                       match=rf"holds update {UPDATES - 2} but its name says {UPDATES + 5}") as err:
         load_policy(d)
-    assert f"rename it back to ckpt_{UPDATES - 2:08d}.msgpack" in str(err.value) and str(moved) in str(err.value)
+    assert (f"rename it back to ckpt_{UPDATES - 2:08d}.msgpack" in str(err.value)
+            and str(moved) in str(err.value))
 
 
 def test_the_resume_schedule_check_is_constant_memory(tmp_path):
@@ -353,7 +356,8 @@ def test_the_resume_schedule_check_is_constant_memory(tmp_path):
 
 def test_resume_with_more_steps_extends_the_run(run, tmp_path, capsys):
     d = _copy(run, tmp_path / "longer")
-    assert cli.main(["train", "--resume", str(d), "--steps", str((UPDATES + 2) * 64 - 10), "--no-progress"]) == 0
+    assert cli.main(["train", "--resume", str(d), "--steps", str((UPDATES + 2) * 64 - 10),
+                     "--no-progress"]) == 0
     out = capsys.readouterr().out
     assert f"extending {d} from {UPDATES} to {UPDATES + 2} updates" in out and "rounded up" in out
     cfg = json.loads((d / "config.json").read_text())
@@ -380,7 +384,8 @@ def test_resume_refuses_flags_that_conflict_with_the_run(run, tmp_path, capsys, 
     before = {p.name: p.read_bytes() for p in d.iterdir() if p.is_file()}
     assert cli.main(["train", "--resume", str(d), *flags, "--no-progress"]) == 2
     assert word in _one_line_error(capsys)
-    assert {p.name: p.read_bytes() for p in d.iterdir() if p.is_file()} == before  # never ignored, nothing done
+    # never ignored, nothing done
+    assert {p.name: p.read_bytes() for p in d.iterdir() if p.is_file()} == before
 
 
 def test_resume_accepts_flags_that_agree_with_the_run(run, tmp_path, capsys):
@@ -393,7 +398,8 @@ def test_resume_accepts_flags_that_agree_with_the_run(run, tmp_path, capsys):
 def test_eval_of_a_run_still_training_warns(run, tmp_path, capsys):
     d = _copy(run, tmp_path / "busy")
     with run_lock(d):  # another process training it
-        assert cli.main(["eval", str(d), "--episodes", "2", "--n-boot", "10", "--out", str(tmp_path / "e")]) == 0
+        assert cli.main(["eval", str(d), "--episodes", "2", "--n-boot", "10",
+                         "--out", str(tmp_path / "e")]) == 0
     err = capsys.readouterr().err
     assert "warning:" in err and "still being trained" in err and "not the final policy" in err
     assert cli.main(["eval", str(d), "--episodes", "2", "--n-boot", "10", "--out", str(tmp_path / "f")]) == 0

@@ -162,7 +162,8 @@ def test_seed_lists_are_echoed_short():
     for _ in range(50):
         n = rng.choice([1, 3, 10, 30, 1000, 100_000])
         start = rng.randint(0, 2**31 - 1 - n)
-        seeds = list(range(start, start + n)) if rng.random() < 0.5 else rng.sample(range(2**31 - 1), min(n, 5000))
+        seeds = (list(range(start, start + n)) if rng.random() < 0.5
+                 else rng.sample(range(2**31 - 1), min(n, 5000)))
         text = seeds_text(seeds)
         assert len(text) <= 80 and str(len(seeds)) in text or text == repr(seeds), text
         assert str(seeds[0]) in text

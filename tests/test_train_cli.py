@@ -272,10 +272,10 @@ def test_the_start_line_says_how_steps_were_rounded(capsys, tmp_path, monkeypatc
     from swarm_bench.baselines import driver
 
     monkeypatch.setattr(driver, "start_run", lambda *a, **k: None)  # the banner is the point, not training
-    assert cli.main(["train", "catmouse-grid", *TINY, "--steps", "1000", "--eval-episodes", "0", "--no-progress",
-                     "--out", str(tmp_path / "r")]) == 0
+    assert cli.main(["train", "catmouse-grid", *TINY, "--steps", "1000", "--eval-episodes", "0",
+                     "--no-progress", "--out", str(tmp_path / "r")]) == 0
     out = capsys.readouterr().out
     assert "16 updates x 64 steps = 1,024 steps per seed (--steps 1,000 rounded up to whole updates)" in out
-    assert cli.main(["train", "catmouse-grid", *TINY, "--steps", "1024", "--eval-episodes", "0", "--no-progress",
-                     "--out", str(tmp_path / "s")]) == 0
+    assert cli.main(["train", "catmouse-grid", *TINY, "--steps", "1024", "--eval-episodes", "0",
+                     "--no-progress", "--out", str(tmp_path / "s")]) == 0
     assert "rounded" not in capsys.readouterr().out

@@ -118,14 +118,17 @@ def test_override_eval_reads_config_json_once(local_run, monkeypatch):
 
     reads = []
     real = Path.read_text
-    monkeypatch.setattr(Path, "read_text", lambda self, *a, **k: (reads.append(self.name), real(self, *a, **k))[1])
-    with pytest.raises(ValueError, match="action space"):  # refused after the run is built, before any episode
+    monkeypatch.setattr(Path, "read_text",
+                        lambda self, *a, **k: (reads.append(self.name), real(self, *a, **k))[1])
+    # refused after the run is built, before any episode
+    with pytest.raises(ValueError, match="action space"):
         run_mod.write_run_eval(local_run, episodes=2, overrides={"action_mode": "heading"})
     assert reads.count("config.json") == 1, reads
 
 
 def test_a_new_run_resolves_its_task_once(tmp_path, monkeypatch):
-    """prepare_run -> split_overrides -> new_run -> make_run_config used to enter registry.resolve three times."""
+    """prepare_run -> split_overrides -> new_run -> make_run_config used to enter registry.resolve
+    three times."""
     from swarm_bench import registry
     from swarm_bench.baselines import create_run
 

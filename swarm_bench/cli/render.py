@@ -87,12 +87,14 @@ def _check_length(args: argparse.Namespace, env, still: bool) -> None:
 
     limit = int(getattr(env, "cfg", env).max_steps)
     if args.max_steps is not None and args.max_steps > limit:
-        raise ValueError(f"--max-steps {numbers.shown(args.max_steps)} is past {env.task_id}'s own episode limit (max_steps {limit}); "
+        raise ValueError(f"--max-steps {numbers.shown(args.max_steps)} is past {env.task_id}'s own "
+                         f"episode limit (max_steps {limit}); "
                          f"give at most {limit}, or leave it out")
     frames = args.episodes * (args.max_steps or limit)
     if not still and frames > MAX_FRAMES:
         raise ValueError(f"--episodes {args.episodes} x {args.max_steps or limit} steps is up to {frames:,} "
-                         f"frames; a video holds at most {MAX_FRAMES:,}: give fewer --episodes or --max-steps")
+                         f"frames; a video holds at most {MAX_FRAMES:,}: give fewer --episodes or "
+                         "--max-steps")
 
 
 def run(args: argparse.Namespace) -> int:
@@ -111,12 +113,14 @@ def run(args: argparse.Namespace) -> int:
                          f"({', '.join(STILL_FORMATS)}) do not have; write {stem}.gif or .mp4 for beliefs")
 
     if ext in STILL_FORMATS and args.size is not None:
-        raise ValueError(f"--size sets a video's board side; stills ({', '.join(STILL_FORMATS)}) are drawn at "
+        raise ValueError(f"--size sets a video's board side; stills ({', '.join(STILL_FORMATS)}) "
+                         "are drawn at "
                          "the paper's figure size: drop --size, or write a .mp4 or .gif")
     from swarm_bench.core import numbers
 
     for flag, value, low, high in (("--episodes", args.episodes, 1, MAX_EPISODES),
-                                   ("--size", args.size, 32, MAX_SIZE), ("--max-steps", args.max_steps, 1, None)):
+                                   ("--size", args.size, 32, MAX_SIZE),
+                                   ("--max-steps", args.max_steps, 1, None)):
         if value is not None and (value < low or (high is not None and value > high)):
             raise ValueError(f"{flag} must be " + (f"in [{low}, {high}]" if high else f">= {low}")
                              + f", got {numbers.shown(value)}")

@@ -212,7 +212,8 @@ def _check_resume(args: argparse.Namespace, run_dir: Path, run_cfg: dict) -> Non
 
     for flag, value in given.items():
         if value is not None and value != have[flag]:
-            raise ValueError(f"{flag} {numbers.shown(value) if isinstance(value, int) else value} conflicts with the run "
+            raise ValueError(f"{flag} {numbers.shown(value) if isinstance(value, int) else value} "
+                             "conflicts with the run "
                              f"in {run_dir} ({flag} {have[flag]}, its config.json); a resume continues that "
                              f"run: drop {flag}, or train a new run with --out")
 

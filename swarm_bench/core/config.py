@@ -153,7 +153,8 @@ def apply_overrides(cfg: C, overrides: dict[str, Any], owner: str = "config") ->
     for key, value in overrides.items():
         if key not in fields:
             raise ValueError(
-                f"{owner}: unknown key {key!r}.{did_you_mean(key, fields)} Valid keys:\n{valid_keys_message(cfg)}"
+                f"{owner}: unknown key {key!r}.{did_you_mean(key, fields)} Valid keys:\n"
+                f"{valid_keys_message(cfg)}"
             )
         # Errors quote the default the override replaces (IPPO's lr 5e-4 from its TOML), not the class's.
         field = _with_default(fields[key], getattr(cfg, key))

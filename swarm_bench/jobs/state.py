@@ -4,7 +4,8 @@ A job runs as a series of runs of at most 9 minutes on fresh machines. Each run 
 the repository plus one *state folder* (what the previous run left: at most
 :data:`STATE_CAP` bytes) and writes into its *output folder* at most :data:`MAX_OUT_FILES`
 files of at most :data:`MAX_OUT_FILE` bytes each: the next state (``state.tar.xz`` in
-parts of at most :data:`PART_SIZE` bytes), the report, a summary JSON and the log. The state is our own data, but it crossed machines, so
+parts of at most :data:`PART_SIZE` bytes), the report, a summary JSON and the log. The state
+is our own data, but it crossed machines, so
 it is unpacked as data: regular files and folders only, relative paths inside the work
 folder, sizes checked, nothing executed.
 """
@@ -45,7 +46,8 @@ def state_parts(state_dir: str | os.PathLike | None) -> list[Path]:
     parts = {}
     for p in d.iterdir():
         stem, dot, num = p.name.rpartition(".part")
-        if stem == STATE_NAME and dot and num.isdigit() and len(num) <= 3 and p.is_file() and not p.is_symlink():
+        if (stem == STATE_NAME and dot and num.isdigit() and len(num) <= 3
+                and p.is_file() and not p.is_symlink()):
             parts[int(num)] = p
     if parts and sorted(parts) != list(range(len(parts))):
         raise ValueError(f"{d}: state parts {sorted(parts)} have a gap (one did not come back); bring every "
@@ -66,7 +68,8 @@ def unpack_state(parts: list[Path], dest: Path) -> int:
     archive = parts[0].parent / STATE_NAME
     if size > STATE_CAP:
         raise ValueError(f"{archive} is {size / 2**20:.1f} MB, over the "
-                         f"{STATE_CAP // 2**20} MB a job state may be; start afresh with an empty state folder")
+                         f"{STATE_CAP // 2**20} MB a job state may be; start afresh with an empty "
+                         "state folder")
     data = b"".join(p.read_bytes() for p in parts)
     n, total = 0, 0
     try:
