@@ -9,6 +9,9 @@ kept as markers, and every number goes through the numeric gate
 (``1e400``) or an integer beyond :data:`~swarm_bench.core.numbers.MAX_MAGNITUDE`
 (``10**400``, which crashed ``build``'s ``math.isfinite`` and ``validate``'s config check) is
 a problem at its JSON path and becomes NaN in the result, so no later check ever sees it.
+Every string, key or value, goes through :func:`unsafe_char`: an invisible or bidirectional
+control character (a zero-width space, U+202E) is a problem at its path, so no name reaches
+the board's Markdown, HTML or CSV showing something other than what it says.
 """
 
 from __future__ import annotations
@@ -92,6 +95,32 @@ def parse_json_strict(data: bytes, name: str, probs: Problems) -> tuple[bool, An
             gc.enable()
 
 
+def unsafe_char(s: str) -> str | None:
+    """The first character of ``s`` that a reader of the board would not see as written:
+    a control character (tab and newline excepted), an invisible format character (zero-width
+    space U+200B, joiners, the byte-order mark U+FEFF), a bidirectional control (U+202A-202E,
+    U+2066-2069, which reorder the text shown after them), a line or paragraph separator, a
+    space other than U+0020, a private-use or unassigned code point. None when there is none.
+
+    One pass in C (``str.isprintable``) for the usual clean text, a scan only when it fails:
+    linear in the text's length either way.
+    """
+    if s.isprintable():
+        return None
+    for ch in s:
+        if ch not in "\t\n" and not ch.isprintable():
+            return ch
+    return None
+
+
+def _char_problem(ch: str) -> str:
+    import unicodedata
+
+    return (f"text holds U+{ord(ch):04X} ({unicodedata.name(ch, unicodedata.category(ch))}), an invisible or "
+            "control character: the board's Markdown, HTML and CSV would show something other than "
+            "what it says")
+
+
 def _parse(text: str, name: str, probs: Problems) -> tuple[bool, Any]:
     try:
         obj = json.loads(text, object_pairs_hook=_pairs_hook, parse_constant=_NonFinite,
@@ -116,9 +145,24 @@ def _parse(text: str, name: str, probs: Problems) -> tuple[bool, Any]:
             where = _child(where, step)
         return where
 
+    def text_problem(where: str, ch: str) -> None:
+        text_count[0] += 1
+        if text_count[0] <= MAX_LISTED_NUMBER_PROBLEMS:
+            probs.add(where, _char_problem(ch), "remove it: names and texts are visible characters "
+                      "only (plain spaces, letters, digits, punctuation)")
+
     def clean(x: Any, path: tuple) -> Any:
         t = type(x)  # exact types: json builds only these, and type() is cheaper than isinstance
+        if t is str:
+            ch = unsafe_char(x)
+            if ch is not None:
+                text_problem(at(path), ch)
+            return x
         if t is _Obj:
+            for k in x:
+                ch = unsafe_char(k)
+                if ch is not None:
+                    text_problem(at(path) + " (a key)", ch)
             for k in x.dups:
                 dup_count[0] += 1
                 if dup_count[0] <= MAX_LISTED_NUMBER_PROBLEMS:
@@ -147,7 +191,11 @@ def _parse(text: str, name: str, probs: Problems) -> tuple[bool, Any]:
         return x
 
     dup_count = [0]
+    text_count = [0]
     obj = clean(obj, ())
+    if text_count[0] > MAX_LISTED_NUMBER_PROBLEMS:
+        probs.add("$", f"... and {text_count[0] - MAX_LISTED_NUMBER_PROBLEMS} more texts with invisible or "
+                  "control characters (not listed)", "remove them")
     if dup_count[0] > MAX_LISTED_NUMBER_PROBLEMS:
         probs.add("$", f"... and {dup_count[0] - MAX_LISTED_NUMBER_PROBLEMS} more duplicate keys "
                   "(not listed)",
