@@ -202,6 +202,19 @@ def list_checkpoints(ckpt_dir: str | os.PathLike) -> list[Path]:
     return sorted(p for p in d.iterdir() if _NAME.match(p.name))
 
 
+def _checkpoint_limit(template: Any) -> int:
+    """Bytes a checkpoint of ``template``'s state can take: its arrays' bytes (msgpack adds a
+    few bytes per array) with 10% and 1 MB of room for the metadata."""
+    total = 0
+    for x in jax.tree.leaves(template):
+        try:
+            item = np.dtype(x.dtype).itemsize
+        except (TypeError, AttributeError):  # a PRNG key array (an extended dtype): its raw words
+            item = 16
+        total += int(np.prod(getattr(x, "shape", ()))) * item
+    return int(total * 1.1) + (1 << 20)
+
+
 def load_latest(ckpt_dir: str | os.PathLike, template: Any, fallback: bool = False,
                 warn: Callable[[str], None] | None = None) -> tuple[Any, dict[str, Any], Path]:
     """Restore the newest checkpoint in ``ckpt_dir``; returns ``(state, meta, path)``.
@@ -218,9 +231,14 @@ def load_latest(ckpt_dir: str | os.PathLike, template: Any, fallback: bool = Fal
     if not ckpts:
         raise ValueError(f"no checkpoint (ckpt_*.msgpack) in {ckpt_dir}; the run saved none yet")
     warn = warn or (lambda msg: warnings.warn(msg, stacklevel=3))
+    from swarm_bench.core.bounded import read_bounded
+
+    limit = _checkpoint_limit(template)
     for path in reversed(ckpts):
         try:
-            data = path.read_bytes()
+            # Bounded: a link, a FIFO or a file far larger than this run's state is refused
+            # before it is opened or read (UnsafeFile is a ValueError: the fallback applies).
+            data = read_bounded(path, limit)
             _check_name(path, _payload(data, f"checkpoint {path}"), f"checkpoint {path}")
         except (ValueError, OSError) as exc:
             if not fallback:

@@ -107,14 +107,22 @@ def seeds_text(seeds: list[int], limit: int = 80) -> str:
     return f"[{head}, ..., {int(seeds[-1])}] ({len(seeds)} seeds)"[:limit]
 
 
+#: ``config.json`` of a run is a few kB; 8 MB holds any a run can write (long seed lists).
+CONFIG_LIMIT = 8 << 20
+
+
 def read_run_config(run_dir: str | os.PathLike) -> dict[str, Any]:
     """Parse ``run_dir/config.json``; ``ValueError`` when missing or malformed."""
+    from swarm_bench.core.bounded import read_text_bounded
+
     path = Path(run_dir) / "config.json"
-    if not path.is_file():
+    if not os.path.lexists(path):
         raise ValueError(f"{run_dir} has no config.json; is it a run directory written by "
                          "'swarm-bench train'?")
     try:
-        cfg = json.loads(path.read_text())
+        # Through the bounded reader: a link, a FIFO or a huge file is refused in one line
+        # before it is opened (a run directory may come from someone else).
+        cfg = json.loads(read_text_bounded(path, CONFIG_LIMIT))
     except json.JSONDecodeError as exc:
         raise ValueError(f"{path} is not valid JSON ({exc})") from None
     if not isinstance(cfg, dict) or cfg.get("format") != RUN_FORMAT:
