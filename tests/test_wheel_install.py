@@ -33,7 +33,12 @@ expected = sys.argv[2].split(",")
 import swarm_bench
 from swarm_bench import resources
 
-for p in (swarm_bench.__file__, resources.tasks_dir(), resources.models_dir()):
+from swarm_bench.leaderboard.board import boards_dir
+
+# One rule under a non-editable install (docs/leaderboard.md, "Which board a name means"):
+# tasks, models and boards all come from the swarm-bench that runs, never from a checkout
+# that happens to be nearby (the test runs from a folder beside a copy of the boards).
+for p in (swarm_bench.__file__, resources.tasks_dir(), resources.models_dir(), boards_dir()):
     assert site_dir in Path(p).resolve().parents, f"{p} is not inside {site_dir}"
 assert swarm_bench.task_ids() == expected, swarm_bench.task_ids()
 for tid in expected:
@@ -106,6 +111,12 @@ def test_wheel_installs_and_runs(tmp_path):
 
     run_dir = tmp_path / "elsewhere"
     run_dir.mkdir()
+    # A checkout-like layout beside the working folder, with a board and a task file that
+    # differ from the installed ones: the installed swarm-bench must not pick them up.
+    for sub_dir in ("leaderboard/boards", "tasks"):
+        (run_dir / sub_dir).mkdir(parents=True)
+    (run_dir / "leaderboard" / "boards" / "swarm-300k.toml").write_text("not = 'a board'\n")
+    (run_dir / "tasks" / "catmouse-grid-v0.toml").write_text("not = 'a task'\n")
     env = {k: v for k, v in os.environ.items() if k not in ("PYTHONPATH", "PYTHONHOME")}
     env["JAX_PLATFORMS"] = "cpu"
     ids = swarm_bench.task_ids()

@@ -45,9 +45,13 @@ def gaussian_panel(env, size: int, agent: int, mean: np.ndarray, cov: np.ndarray
     amap = ArenaMap(float(env.world_size), size)
     n = env.num_agents
     im = image.new("RGB", (size, size), BACKGROUND)
-    d = draw.Draw(im, "RGBA")
     lo, hi = amap.to_pixel([0.0, 0.0]), amap.to_pixel([amap.world, amap.world])
-    d.rectangle((lo[0], hi[1], hi[0], lo[1]), outline=GRIDLINE, width=3)
+    box = (int(round(lo[0])), int(round(hi[1])), int(round(hi[0])), int(round(lo[1])))
+    # Everything believed is drawn on its own layer and clipped to the arena: an entity not
+    # seen for long has an ellipse far wider than the arena, which would otherwise spill
+    # over the walls, the title and (in a video) the panel beside this one.
+    layer = image.new("RGBA", (size, size), (0, 0, 0, 0))
+    d = draw.Draw(layer, "RGBA")
     c = amap.to_pixel(agent_pos[agent])
     r = amap.metres(env.obs_radius)
     d.ellipse((c[0] - r, c[1] - r, c[0] + r, c[1] + r), fill=AGENT + (25,), outline=AGENT + (120,), width=2)
@@ -63,8 +67,28 @@ def gaussian_panel(env, size: int, agent: int, mean: np.ndarray, cov: np.ndarray
         d.polygon([tuple(p) for p in pts], fill=colour + (fill,), outline=colour + (int(60 + 195 * alive),))
         p = amap.to_pixel(mean[e])
         d.ellipse((p[0] - dot, p[1] - dot, p[0] + dot, p[1] + dot), fill=colour + (int(60 + 195 * alive),))
+    mask = image.new("L", (size, size), 0)
+    draw.Draw(mask).rectangle(box, fill=255)
+    clipped = image.new("RGBA", (size, size), (0, 0, 0, 0))
+    clipped.paste(layer, (0, 0), mask)
+    im = image.alpha_composite(im.convert("RGBA"), clipped).convert("RGB")
+    d = draw.Draw(im, "RGBA")
+    d.rectangle(box, outline=GRIDLINE, width=3)
     _title(d, size, f"belief of agent {agent} (95% ellipses)")
+    _gaussian_legend(d, size, box)
     return np.asarray(im)
+
+
+def _gaussian_legend(d, size: int, box: tuple[int, int, int, int]) -> None:
+    """One line under the arena: what the colours, ellipses, dots and disc mean."""
+    f = font(max(9, size // 40))
+    y = min(size - max(9, size // 40) - 2, box[3] + 3)
+    x = box[0]
+    for colour, text in ((AGENT, "cats"), (MOUSE, "mice")):
+        d.rectangle((x, y + 2, x + 8, y + 10), fill=colour)
+        d.text((x + 11, y), text, fill=TEXT, font=f)
+        x += 11 + int(d.textlength(text, font=f)) + 10
+    d.text((x, y), "95% ellipse, mean dot; disc: own view", fill=TEXT, font=f)
 
 
 def categorical_panel(env, size: int, agent: int, prob: np.ndarray, caught: np.ndarray,
