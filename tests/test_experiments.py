@@ -59,9 +59,20 @@ def write(tmp_path: Path, text: str, name: str = "e.toml") -> Path:
 def test_paper_file_expands_to_the_papers_grid():
     plan = load_plan(ROOT / "experiments" / "paper.toml")
     assert [e.name for e in plan.experiments] == ["agents", "complexity", "communication"]
-    # 2 tasks x 2 rule sets x 3 variants x (5 algorithms, 5, 2); Tables 1 and 2 share a cell.
+    # 2 tasks x 2 rule sets x 3 variants x (5 algorithms, 5, 2); Tables 1 and 2 share a cell
+    # (2 x 2 x 5 runs), and IPPO's "no comm" and "comm 1" cells are one run (2 x 2): IPPO
+    # reads nothing from communication (spec._for_algorithm).
     assert len(plan.cells) == 2 * 2 * 3 * (5 + 5 + 2)
-    assert len(plan.runs()) == len(plan.cells) - 2 * 2 * 5
+    assert len(plan.runs()) == len(plan.cells) - 2 * 2 * 5 - 2 * 2
+    for task in ("catmouse-grid-v0", "lumberjacks-grid-v0"):
+        for rules in ("swarm", "paper-code"):
+            cells = {c.variant: c for c in plan.cells if c.experiment == "communication" and c.task == task
+                     and c.rules == rules and c.algo == "ippo"}
+            assert cells["no comm (obs 1)"].run_id == cells["comm 1 (obs 1)"].run_id
+            assert dict(cells["comm 2 (obs 2)"].task_overrides)["comm_radius"] == 1
+            belief = {c.variant: c.run_id for c in plan.cells if c.experiment == "communication"
+                      and c.task == task and c.rules == rules and c.algo == "ippo-belief"}
+            assert len(set(belief.values())) == 3  # the belief reads communication: three runs
     by = {(c.experiment, c.task, c.rules, c.variant, c.algo): c for c in plan.cells}
     two = by[("agents", "catmouse-grid-v0", "swarm", "2 agents", "ppo-joint")]
     same = by[("complexity", "catmouse-grid-v0", "swarm", "grid 4, 6 targets", "ppo-joint")]
@@ -70,7 +81,7 @@ def test_paper_file_expands_to_the_papers_grid():
     assert dict(two.task_overrides) == want
     paper = dict(by[("agents", "lumberjacks-grid-v0", "paper-code", "4 agents", "ppo")].task_overrides)
     assert paper["rules"] == "paper-code" and paper["max_steps"] == 50 and paper["n_agents"] == 4
-    comm = dict(by[("communication", "catmouse-grid-v0", "swarm", "comm 2 (obs 2)", "ippo")].task_overrides)
+    comm = dict(by[("communication", "catmouse-grid-v0", "swarm", "comm 2 (obs 2)", "ippo-belief")].task_overrides)
     assert (comm["comm_radius"], comm["obs_radius"], comm["grid_size"], comm["n_mice"]) == (2, 2, 5, 8)
     assert {c.algo for c in plan.cells if c.experiment == "communication"} == {"ippo", "ippo-belief"}
     assert all(c.seeds == tuple(range(10)) and c.env_steps == 1_500_000 for c in plan.cells)
@@ -249,7 +260,7 @@ def test_shards_split_the_paper_grid_without_overlap():
     runs = ordered_runs(load_plan(ROOT / "experiments" / "paper.toml"))
     parts = [shard_runs(runs, parse_shard(f"{k}/8")) for k in range(8)]
     ids = [rid for part in parts for rid, _ in part]
-    assert sorted(ids) == sorted(rid for rid, _ in runs) and len(ids) == len(set(ids)) == 124
+    assert sorted(ids) == sorted(rid for rid, _ in runs) and len(ids) == len(set(ids)) == 120
     assert max(map(len, parts)) - min(map(len, parts)) <= 1
     for bad in ("8/8", "1", "a/b", "-1/2"):
         with pytest.raises(ValueError, match="--shard"):

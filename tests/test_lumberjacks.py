@@ -118,10 +118,15 @@ def test_tree_needs_enough_agents_and_only_cutters_are_paid():
     assert bool(s2.tree_cut[0]) and int(ts.info["trees_cut"]) == 1 and int(ts.info["trees_left"]) == 0
     np.testing.assert_allclose(ts.reward, [9.0, 9.0, -1.0])  # 10 to each cutter, bystander not paid
     assert bool(ts.terminated) and not bool(ts.truncated)
-    # A cut tree pays nothing again and does not show in observations.
-    s3, ts = env.step(s2.replace(tree_cut=jnp.array([True])), act(NOOP, NOOP, NOOP))
+    # A cut tree pays nothing again and does not show in observations. (Checked while the
+    # episode goes on, a second tree still standing out of every window: stepping an ended
+    # episode pays nothing at all, by the stepping-past-the-end rule of docs/usage.md.)
+    env2 = make(n_agents=3, n_trees=2, grid_size=4)
+    s = state_of([[1, 1], [1, 1], [3, 3]], [[1, 1], [3, 0]], [2, 1]).replace(tree_cut=jnp.array([True, False]))
+    s3, ts = env2.step(s, act(NOOP, NOOP, NOOP))
+    assert not bool(ts.terminated)
     np.testing.assert_allclose(ts.reward, [-1.0, -1.0, -1.0])
-    assert float(jnp.sum(ts.obs[:, env.obs_slices["trees"]])) == 0.0
+    assert float(jnp.sum(ts.obs[:, env2.obs_slices["trees"]])) == 0.0
 
 
 def test_cut_after_all_moves_and_strength_one_single_agent():

@@ -198,4 +198,6 @@ def test_experiment_file_sizes_are_one_line_errors(tmp_path, seeds, base, word):
     with pytest.raises(ValueError, match=re.escape(word)) as exc:
         load_plan(path)
     assert "\n" not in str(exc.value) and str(path) in str(exc.value)
-    _echoes_are_short(str(exc.value))
+    # The file's own path is named, not echoed (pytest's temporary paths exceed 80 characters
+    # under xdist); every value the message repeats must be short.
+    _echoes_are_short(str(exc.value).replace(str(path), "FILE"))
