@@ -116,10 +116,15 @@ def test_override_eval_reads_config_json_once(local_run, monkeypatch):
     by the override typing, the evaluation and the transfer loader in turn)."""
     from pathlib import Path
 
+    from swarm_bench.core import bounded
+
     reads = []
-    real = Path.read_text
+    real, real_bounded = Path.read_text, bounded.read_text_bounded
     monkeypatch.setattr(Path, "read_text",
                         lambda self, *a, **k: (reads.append(self.name), real(self, *a, **k))[1])
+    # read_run_config reads through the bounded reader (issue 33): count those reads too.
+    monkeypatch.setattr(bounded, "read_text_bounded",
+                        lambda path, limit: (reads.append(Path(path).name), real_bounded(path, limit))[1])
     # refused after the run is built, before any episode
     with pytest.raises(ValueError, match="action space"):
         run_mod.write_run_eval(local_run, episodes=2, overrides={"action_mode": "heading"})
