@@ -81,7 +81,8 @@ def test_paper_file_expands_to_the_papers_grid():
     assert dict(two.task_overrides) == want
     paper = dict(by[("agents", "lumberjacks-grid-v0", "paper-code", "4 agents", "ppo")].task_overrides)
     assert paper["rules"] == "paper-code" and paper["max_steps"] == 50 and paper["n_agents"] == 4
-    comm = dict(by[("communication", "catmouse-grid-v0", "swarm", "comm 2 (obs 2)", "ippo-belief")].task_overrides)
+    comm = dict(by[("communication", "catmouse-grid-v0", "swarm", "comm 2 (obs 2)",
+                    "ippo-belief")].task_overrides)
     assert (comm["comm_radius"], comm["obs_radius"], comm["grid_size"], comm["n_mice"]) == (2, 2, 5, 8)
     assert {c.algo for c in plan.cells if c.experiment == "communication"} == {"ippo", "ippo-belief"}
     assert all(c.seeds == tuple(range(10)) and c.env_steps == 1_500_000 for c in plan.cells)

@@ -122,7 +122,8 @@ def test_tree_needs_enough_agents_and_only_cutters_are_paid():
     # episode goes on, a second tree still standing out of every window: stepping an ended
     # episode pays nothing at all, by the stepping-past-the-end rule of docs/usage.md.)
     env2 = make(n_agents=3, n_trees=2, grid_size=4)
-    s = state_of([[1, 1], [1, 1], [3, 3]], [[1, 1], [3, 0]], [2, 1]).replace(tree_cut=jnp.array([True, False]))
+    s = state_of([[1, 1], [1, 1], [3, 3]], [[1, 1], [3, 0]], [2, 1])
+    s = s.replace(tree_cut=jnp.array([True, False]))
     s3, ts = env2.step(s, act(NOOP, NOOP, NOOP))
     assert not bool(ts.terminated)
     np.testing.assert_allclose(ts.reward, [-1.0, -1.0, -1.0])
