@@ -41,6 +41,14 @@ _PARAMS_FILE_RE = re.compile(schema_mod.PARAMS_FILE_PATTERN)
 _TASK_DIR_RE = re.compile(schema_mod.TASK_ID_PATTERN)
 
 
+
+def _refused_link(probs: Problems, rel: str, st: os.stat_result, fix: str) -> bool:
+    """Report ``rel`` when its ``lstat`` is a symbolic link (folders and files alike); True if so."""
+    if not stat.S_ISLNK(st.st_mode):
+        return False
+    probs.add(rel, "is a symbolic link (it may point outside the submission folder)", fix)
+    return True
+
 def limit_of(rel: str) -> int:
     """The size limit (bytes) of the file ``rel`` of a submission folder (read at call time)."""
     if rel == "submission.json":
@@ -87,9 +95,8 @@ def scan_folder(root: Path, probs: Problems) -> Scan:
         for name in sorted(dirnames):
             rel = rel_dir + name
             st = os.lstat(os.path.join(dirpath, name))
-            if stat.S_ISLNK(st.st_mode):
-                probs.add(rel, "is a symbolic link (it may point outside the submission folder)",
-                          "replace the link by a real folder holding the files")
+            if _refused_link(probs, rel, st, "replace the link by a real folder holding the files"):
+                pass
             elif rel == "params" or (rel_dir == "params/" and _TASK_DIR_RE.match(name)):
                 keep.append(name)
             else:
@@ -100,9 +107,7 @@ def scan_folder(root: Path, probs: Problems) -> Scan:
         for name in sorted(filenames):
             rel = rel_dir + name
             st = os.lstat(os.path.join(dirpath, name))
-            if stat.S_ISLNK(st.st_mode):
-                probs.add(rel, "is a symbolic link (it may point outside the submission folder)",
-                          "replace the link by a copy of the file")
+            if _refused_link(probs, rel, st, "replace the link by a copy of the file"):
                 continue
             if not stat.S_ISREG(st.st_mode):
                 probs.add(rel, "is not a regular file", "remove it")
