@@ -36,7 +36,7 @@ from typing import Any
 
 import numpy as np
 
-from swarm_bench.core.io import atomic_write_json, atomic_write_text, read_jsonl
+from swarm_bench.core.io import atomic_write_bytes, atomic_write_json, atomic_write_text, read_jsonl
 from swarm_bench.experiments.reduce import PAPER_WINDOW  # the paper's metric's window (re-exported)
 from swarm_bench.experiments.runner import run_dir_of, status
 from swarm_bench.experiments.spec import Cell, Claim, Plan, plan_from_json
@@ -184,8 +184,6 @@ def refresh_references(out: str | Path, log=print) -> int:
     grid of 120 runs evaluates each of its 36 distinct settings once. ``ValueError`` when a
     run's task definition changed since it ran.
     """
-    import shutil
-
     import swarm_bench
     from swarm_bench.baselines.curves import REFERENCE_FILE, REFERENCE_VERSION, reference_returns
 
@@ -210,8 +208,7 @@ def refresh_references(out: str | Path, log=print) -> int:
     for d, cfg, key in stale:
         rid = d.name
         if key in done_by_key:
-            shutil.copyfile(done_by_key[key] / REFERENCE_FILE, d / (REFERENCE_FILE + ".tmp"))
-            (d / (REFERENCE_FILE + ".tmp")).replace(d / REFERENCE_FILE)
+            atomic_write_bytes(d / REFERENCE_FILE, (done_by_key[key] / REFERENCE_FILE).read_bytes())
             continue
         env = swarm_bench.make(cfg["task_id"], **cfg["task_overrides"])  # no belief: same returns, less work
         if env.config_hash != cfg["task_config_hash"]:
