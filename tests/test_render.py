@@ -315,3 +315,50 @@ def test_comm_ring_stands_out_on_the_disc_outline_and_the_legend_has_a_metres_sc
     assert scale == [LegendItem("0.5 m", "scale", scale[0].colour, amap.metres(0.5))]
     assert scale_metres(64.2) == 10.0 and scale_metres(4.2) == 0.5 and scale_metres(0.9) == 0.1
     assert not [i for i in legend(swarm_bench.make("catmouse-grid-v0"), SIZE) if i.shape == "scale"]
+
+
+def _episode(states, ts):
+    """States stacked on a time axis with step counters ``ts`` (a drop starts a new episode)."""
+    traj = jax.tree.map(lambda *x: jnp.stack(x), *states)
+    return traj.replace(t=jnp.asarray(ts, traj.t.dtype))
+
+
+def _blueness(p) -> float:
+    return float(p[2]) - float(p[0])
+
+
+def test_continuous_trail_fades_into_the_past_and_stops_at_a_new_episode(continuous):
+    from swarm_bench.rendering.draw import BACKGROUND, TRAIL_STEPS, trail_shade
+    from swarm_bench.rendering.frames import episode_starts, legend, trail_window
+
+    env, state = continuous
+    amap = ArenaMap(env.world_size, SIZE)
+    others, mice = [(3.5, 0.5), (0.5, 0.5)], [(3.6, 3.6), (3.0, 1.5)]
+    path = [(1.0, 2.0), (1.5, 2.0), (2.0, 2.0)]
+    states = [_place(state, 3, [p, *others], mice) for p in path]
+    states.append(_place(state, 3, [(3.0, 3.0), *others], mice))   # t drops: a new episode
+    frames = render(env, _episode(states, [0, 1, 2, 0]), size=SIZE)
+    old, new = amap.to_pixel((1.25, 2.0)), amap.to_pixel((1.72, 2.0))
+    assert _blueness(patch(frames[0], *old, r=0)) < 15            # no trail before the cat moved
+    assert _blueness(patch(frames[2], *old, r=0)) > 40            # the trail behind it
+    # Newer segments are darker than older ones (the direction of motion reads).
+    assert patch(frames[2], *new, r=0).sum() < patch(frames[2], *old, r=0).sum() - 60
+    assert _blueness(patch(frames[3], *old, r=0)) < 15            # the last episode's trail is gone
+    assert trail_shade((0, 0, 0), 1.0) > trail_shade((0, 0, 0), 0.0)
+    assert trail_shade(BACKGROUND, 0.5) == BACKGROUND
+    starts = episode_starts(np.array([0, 1, 2, 0, 1, 0]))
+    np.testing.assert_array_equal(starts, [0, 0, 0, 3, 3, 5])
+    assert trail_window(starts, 4) == slice(3, 5)
+    assert trail_window(np.zeros(30, int), 20) == slice(20 - TRAIL_STEPS, 21)
+    assert "trail" in {i.shape for i in legend(env, SIZE)}
+
+
+def test_grid_trail_runs_through_the_cells_a_cat_left():
+    env = swarm_bench.make("catmouse-grid-v0", grid_size=6, n_cats=1, n_mice=1, obs_radius=0, comm_radius=0)
+    px = SIZE / 6
+    cells = [(0, 1), (1, 1), (2, 1), (2, 2)]
+    states = [_grid_state(env, [c], [(5, 5)]) for c in cells]
+    frames = render(env, _episode(states, [0, 1, 2, 3]), size=SIZE)
+    between = cell_centre(np.array([0.5, 1.0]), px)  # halfway from the first cell to the second
+    assert _blueness(patch(frames[0], *between, r=0)) < 15 and _blueness(patch(frames[3], *between, r=0)) > 40
+    assert _blueness(patch(frames[3], *cell_centre(np.array([0.5, 3.0]), px), r=0)) < 15  # never went there

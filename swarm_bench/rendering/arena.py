@@ -32,6 +32,7 @@ from swarm_bench.rendering.draw import (
     ArenaMap,
     component_colours,
     dash_shade,
+    draw_trails,
     swarm_style,
 )
 
@@ -122,7 +123,7 @@ class ArenaRenderer:
 
     def frame(self, qpos: np.ndarray, agent_pos: np.ndarray, target_active: np.ndarray,
               comm: np.ndarray, components: np.ndarray, mocap_pos: np.ndarray | None = None,
-              target_pos: np.ndarray | None = None) -> np.ndarray:
+              target_pos: np.ndarray | None = None, trails=None) -> np.ndarray:
         """``[size, size, 3]`` uint8 image of one state.
 
         Args:
@@ -134,6 +135,9 @@ class ArenaRenderer:
             mocap_pos: ``[nmocap, 3]`` positions of the scene's mocap bodies (m), from the
                 env's optional ``mocap_pos(state)``; None leaves the model's defaults.
             target_pos: ``[n_mice, 2]`` mouse positions (m): caught ones get a cross.
+            trails: ``(cat_paths [L, n, 2], mouse_paths [L, m', 2])`` recent positions (m),
+                oldest first (:func:`~swarm_bench.rendering.frames.trails`), drawn as fading
+                lines up to each body; None or ``L < 2`` draws none; the swarm style never.
         """
         m, d = self.model, self.data
         self._ctx.make_current()
@@ -157,7 +161,7 @@ class ArenaRenderer:
         rgb = self._rgb[::-1]
         if self.swarm:
             return self._dots(rgb, np.asarray(agent_pos, np.float64), target_pos, target_active)
-        return self._rings(rgb, np.asarray(agent_pos, np.float64), np.asarray(components), caught)
+        return self._rings(rgb, np.asarray(agent_pos, np.float64), np.asarray(components), caught, trails)
 
     def _dots(self, rgb: np.ndarray, pos: np.ndarray, target_pos, target_active) -> np.ndarray:
         """Swarm style: every cat (and mouse, when positions are given) drawn as a dot of at
@@ -180,14 +184,19 @@ class ArenaRenderer:
         return np.asarray(im)
 
     def _rings(self, rgb: np.ndarray, pos: np.ndarray, components: np.ndarray,
-               caught: np.ndarray | None = None) -> np.ndarray:
-        """The image (OpenGL rows already flipped) with each observation disc's outline, each
-        communication range as a dashed ring and a cross on each caught mouse."""
+               caught: np.ndarray | None = None, trails=None) -> np.ndarray:
+        """The image (OpenGL rows already flipped) with the trails, each observation disc's
+        outline, each communication range as a dashed ring and a cross on each caught mouse."""
         image = need("PIL.Image", "drawing frames")
         draw = need("PIL.ImageDraw", "drawing frames")
         im = image.fromarray(np.ascontiguousarray(rgb))
         d = draw.Draw(im)
         width = max(1, round(self.size / 240))
+        if trails is not None:
+            cfg = self.env.cfg
+            for paths, colour, body in ((trails[0], AGENT, getattr(cfg, "cat_radius", 0.1)),
+                                        (trails[1], MOUSE, getattr(cfg, "mouse_radius", 0.08))):
+                draw_trails(d, self.map.to_pixel(paths), colour, width + 1, self.map.metres(float(body)))
         r = self.map.metres(float(self.env.obs_radius))
         rc = self.map.metres(float(self.env.comm_radius))
         step = 360.0 / _DASHES

@@ -33,6 +33,9 @@ SWARM_FROM = 128
 #: Smallest body glyph of the swarm style, pixels of radius (a 0.1 m cat in a 64 m arena is
 #: under one pixel at 480 px).
 MIN_DOT_PX = 1.5
+#: Steps of history a trail shows behind each cat and each mouse still running (frames and
+#: stills; not in the swarm style, where a thousand trails would only grey the arena).
+TRAIL_STEPS = 8
 
 
 def swarm_style(n_agents: int) -> bool:
@@ -70,13 +73,47 @@ def font(px: int):
 
 @dataclasses.dataclass(frozen=True)
 class LegendItem:
-    """One legend row: a ``shape`` (circle, triangle, square, disc, line, dashed, cross,
-    scale, none) of ``colour``; ``length_px`` is the bar length of a ``scale`` row."""
+    """One legend row: a ``shape`` (circle, triangle, square, disc, line, dashed, trail,
+    cross, scale, none) of ``colour``; ``length_px`` is the bar length of a ``scale`` row."""
 
     label: str
     shape: str
     colour: tuple[int, int, int]
     length_px: float = 0.0
+
+
+def trail_shade(colour, age: float) -> tuple[int, int, int]:
+    """A trail's colour: ``colour`` faded toward the background, the more the older the
+    segment (``age`` 0 = newest, 1 = oldest), so the direction of motion reads at a glance."""
+    w = 0.85 - 0.5 * float(np.clip(age, 0.0, 1.0))
+    return tuple(int(round(w * c + (1 - w) * b)) for c, b in zip(colour, BACKGROUND, strict=True))
+
+
+def draw_trails(d, paths: np.ndarray, colour, width: int, stop_px: float = 0.0) -> None:
+    """Draw each body's recent path on ImageDraw ``d``.
+
+    Args:
+        paths: ``[L, k, 2]`` pixel positions of ``k`` bodies over ``L`` frames, oldest first
+            (nothing is drawn for ``L < 2``).
+        colour: the bodies' RGB colour; segments are shaded by :func:`trail_shade`.
+        width: line width in pixels.
+        stop_px: the newest segment ends this many pixels short of the body's centre, so the
+            trail leads up to the body without drawing over it.
+    """
+    paths = np.asarray(paths, np.float64)
+    n_seg = len(paths) - 1
+    if n_seg < 1:
+        return
+    end = paths[-1].copy()
+    step = paths[-1] - paths[-2]
+    dist = np.linalg.norm(step, axis=-1, keepdims=True)
+    end -= step / np.maximum(dist, 1e-9) * np.minimum(dist, stop_px)
+    for s in range(n_seg):  # host-side drawing: a few segments per body
+        a, b = paths[s], (end if s == n_seg - 1 else paths[s + 1])
+        shade = trail_shade(colour, (n_seg - 1 - s) / max(n_seg - 1, 1))
+        for (x0, y0), (x1, y1) in zip(a, b, strict=True):
+            if abs(x1 - x0) + abs(y1 - y0) > 0.5:  # a body that stood still leaves no dot
+                d.line((x0, y0, x1, y1), fill=shade, width=width)
 
 
 def dash_shade(colour) -> tuple[int, int, int]:
@@ -112,6 +149,10 @@ def draw_shape(d, shape: str, cx: float, cy: float, r: float, colour, outline=No
         for k in range(3):
             x0 = cx - r + k * (2 * r / 3)
             d.line((x0, cy, x0 + r / 3, cy), fill=dash_shade(colour), width=max(1, int(r / 3)))
+    elif shape == "trail":  # a recent path: fading toward the past (left)
+        for k in range(3):
+            x0 = cx - r + k * (2 * r / 3)
+            d.line((x0, cy, x0 + 2 * r / 3, cy), fill=trail_shade(colour, 1 - k / 2), width=2)
     elif shape == "cross":  # a caught mouse: grey body, black cross
         d.ellipse(box, fill=colour)
         d.line((cx - r, cy - r, cx + r, cy + r), fill=(0, 0, 0), width=max(2, int(r / 3)))

@@ -28,6 +28,7 @@ from swarm_bench.rendering.draw import (
     LABELS_UP_TO,
     MOUSE,
     TEXT,
+    TRAIL_STEPS,
     TREE,
     LegendItem,
     side_panel,
@@ -139,6 +140,30 @@ def team_returns(t: np.ndarray, rewards) -> np.ndarray:
     return out
 
 
+def episode_starts(t: np.ndarray) -> np.ndarray:
+    """``[T]`` index of the first frame of each frame's episode (a new one starts where the
+    step counter ``t`` does not increase: a reset, or the next of ``--episodes``)."""
+    t = np.asarray(t)
+    starts = np.zeros(len(t), np.int64)
+    for k in range(1, len(t)):  # host-side, once per trajectory
+        starts[k] = starts[k - 1] if t[k] > t[k - 1] else k
+    return starts
+
+
+def trail_window(starts: np.ndarray, k: int, steps: int = TRAIL_STEPS) -> slice:
+    """The frames a trail at frame ``k`` is drawn through: the last ``steps`` steps up to and
+    including ``k``, never reaching back into an earlier episode."""
+    return slice(max(int(starts[k]), k - int(steps)), k + 1)
+
+
+def trails(h: HostTrajectory, starts: np.ndarray, k: int) -> tuple[np.ndarray, np.ndarray]:
+    """``(agent_paths [L, n, 2], mouse_paths [L, m', 2])`` at frame ``k``: positions over
+    :func:`trail_window`, in the trajectory's own units (metres or cells); mice only while
+    still running at ``k`` (a caught mouse's trail would end in a cross that says enough)."""
+    w = trail_window(starts, k)
+    return h.agent_pos[w], h.target_pos[w][:, np.asarray(h.target_active[k], bool)]
+
+
 def to_host(env, states, rewards=None) -> tuple[HostTrajectory, bool]:
     """Compute everything the frames show for ``states`` (one or ``[T]``-stacked)."""
     traj, single = stack_states(env, states)
@@ -176,6 +201,8 @@ def legend(env, size: int | None = None) -> list[LegendItem]:
         items += [LegendItem(word, "disc", COMPONENT[0]), LegendItem(comm_word, "dashed", COMPONENT[0])]
     items += [LegendItem("comm link", "line", COMPONENT[0]),
               LegendItem("colour = component", "none", COMPONENT[1])]
+    if not swarm:
+        items.append(LegendItem(f"trail ({TRAIL_STEPS} steps)", "trail", AGENT))
     if size is not None and env.metric == "euclidean" and hasattr(inner, "world_size"):
         from swarm_bench.rendering.draw import ArenaMap, scale_metres
 
@@ -205,16 +232,18 @@ class Painter:
 
             self._arena = ArenaRenderer(self.inner, self.size)
 
-    def board(self, h: HostTrajectory, k: int) -> np.ndarray:
-        """``[size, size, 3]``: the task drawn at frame ``k``."""
+    def board(self, h: HostTrajectory, k: int, starts: np.ndarray | None = None) -> np.ndarray:
+        """``[size, size, 3]``: the task drawn at frame ``k``, with the bodies' trails through
+        the earlier frames of its episode (``starts``: :func:`episode_starts` of ``h.t``)."""
+        paths = trails(h, episode_starts(h.t) if starts is None else starts, k)
         if self._arena is not None:
             return self._arena.frame(h.qpos[k], h.agent_pos[k], h.target_active[k], h.comm[k],
                                      h.components[k], None if h.mocap_pos is None else h.mocap_pos[k],
-                                     h.target_pos[k])
+                                     h.target_pos[k], trails=paths)
         from swarm_bench.rendering.grid import draw_board
 
         return draw_board(self.inner, self.size, h.agent_pos[k], h.target_pos[k], h.target_active[k],
-                          h.target_value[k], h.comm[k], h.components[k])
+                          h.target_value[k], h.comm[k], h.components[k], trails=paths)
 
     def belief(self, h: HostTrajectory, k: int, agent: int) -> np.ndarray:
         """``[size, size, 3]``: agent ``agent``'s belief at frame ``k``."""
@@ -230,11 +259,12 @@ class Painter:
     def frames(self, h: HostTrajectory, agent: int | None) -> np.ndarray:
         """``[T, H, W, 3]`` uint8 frames of a host trajectory (module docstring for the layout)."""
         out = []
+        starts = episode_starts(h.t)
         for k in range(len(h.t)):  # host-side drawing, frame by frame
             ret = None if np.isnan(h.team_return[k]) else float(h.team_return[k])
             n_left = int(h.target_active[k].sum())
             extra = f"{n_left}/{h.target_active.shape[1]} targets left"
-            parts = [self.board(h, k)]
+            parts = [self.board(h, k, starts)]
             if agent is not None:
                 parts.append(self.belief(h, k, agent))
             parts.append(side_panel(self.size, self.size // 2, status_lines(self.env.task_id, int(h.t[k]),

@@ -23,6 +23,7 @@ from swarm_bench.rendering.draw import (
     TREE,
     component_colours,
     draw_shape,
+    draw_trails,
     font,
 )
 
@@ -65,9 +66,11 @@ def spread(pos: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
 
 
 def draw_board(env, size: int, agent_pos, target_pos, target_active, target_value, comm,
-               components) -> np.ndarray:
+               components, trails=None) -> np.ndarray:
     """``[size, size, 3]`` uint8 drawing of one grid state (arguments as in ``LocalityView``
-    plus ``comm`` ``[n, n]`` bool and ``components`` ``[n]`` int)."""
+    plus ``comm`` ``[n, n]`` bool and ``components`` ``[n]`` int; ``trails``: ``(agent_paths
+    [L, n, 2], mouse_paths [L, m', 2])`` recent cells, oldest first, drawn as fading lines
+    through the cell centres; not for trees, which never move)."""
     image = need("PIL.Image", "drawing grid frames")
     draw = need("PIL.ImageDraw", "drawing grid frames")
     g = int(env.world_size)
@@ -91,6 +94,11 @@ def draw_board(env, size: int, agent_pos, target_pos, target_active, target_valu
         for (row, col), c in zip(agent_pos.astype(int), colours, strict=True):
             _dashed_box(d, ((col - rc) * px + 3, (row - rc) * px + 3, (col + rc + 1) * px - 4,
                             (row + rc + 1) * px - 4), tuple(c) + (255,), max(4.0, px / 6))
+    if trails is not None:
+        width = max(2, round(px / 14))
+        draw_trails(d, cell_centre(trails[0], px), AGENT, width, px * 0.3)
+        if not has_trees(env):
+            draw_trails(d, cell_centre(trails[1], px), MOUSE, width, px * 0.34)
     _targets(d, env, px, np.asarray(target_pos), np.asarray(target_active, bool), np.asarray(target_value))
     n = len(agent_pos)
     comm = np.asarray(comm, bool)

@@ -13,10 +13,17 @@ for the whole figure:
 - each agent's **observation** range as a filled translucent disc (grid: window) and
   its **communication** range as a dashed outline (they can differ), both in the colour
   of the agent's communication component; links between agents in range as thick lines
-  in that colour.
+  in that colour;
+- each agent's and each running mouse's **trail** over the last
+  :data:`~swarm_bench.rendering.draw.TRAIL_STEPS` steps as a thin faded line;
+- ids only up to :data:`~swarm_bench.rendering.draw.LABELS_UP_TO` agents, and from
+  :data:`~swarm_bench.rendering.draw.SWARM_FROM` on the swarm style of the frames: no
+  ranges, rings, ids or trails, thin links, and every body a dot of a fixed printed size
+  (a 0.1 m cat is a fraction of a point in a 64 m arena), never clipped at the walls.
 
-Every shape carries a ``gid`` (``agent:3``, ``mouse:1``, ``link:0-2``, ``panel:4``...), so
-an SVG can be read back and its contents counted. Sizes are the task's own (metres or
+Every shape carries a ``gid`` (``agent:3``, ``mouse:1``, ``link:0-2``, ``trail:0``, ``id:3``,
+``panel:4``...; the swarm style's collections ``agents``, ``mice``, ``caught``, ``links``),
+so an SVG can be read back and its contents counted. Sizes are the task's own (metres or
 cells), not pixels.
 """
 
@@ -28,12 +35,24 @@ from typing import Any
 
 import numpy as np
 
-from swarm_bench.rendering.draw import AGENT, CAUGHT, MOUSE, TREE, component_colours
-from swarm_bench.rendering.frames import HostTrajectory
+from swarm_bench.rendering.draw import (
+    AGENT,
+    CAUGHT,
+    LABELS_UP_TO,
+    MOUSE,
+    TRAIL_STEPS,
+    TREE,
+    component_colours,
+    swarm_style,
+    trail_shade,
+)
+from swarm_bench.rendering.frames import HostTrajectory, episode_starts, trails
 
 #: States drawn in a still (evenly spaced over the trajectory) and panels per row.
 STILL_FRAMES = 6
 STILL_COLUMNS = 3
+#: Printed diameter (points) of a body in the swarm style.
+SWARM_DOT_PT = 2.6
 #: Formats a still is written as.
 STILL_FORMATS = (".png", ".svg", ".pdf")
 _FLOOR = "#fbfbf9"
@@ -43,6 +62,21 @@ _CELL_LINE = "#d9d9d6"
 def _hex(rgb) -> str:
     r, g, b = (int(v) for v in rgb)
     return f"#{r:02x}{g:02x}{b:02x}"
+
+
+def _trails(ax, h: HostTrajectory, k: int, to_xy) -> None:
+    """Each agent's and running mouse's path over the last steps up to frame ``k``
+    (``to_xy``: positions -> plot coordinates), faded, under the bodies."""
+    agents, mice = trails(h, episode_starts(h.t), k)
+    for paths, colour, name in ((agents, AGENT, "trail"), (mice, MOUSE, "mouse-trail")):
+        if len(paths) < 2:
+            continue
+        xy = to_xy(paths)
+        for i in range(xy.shape[1]):  # host-side drawing, one line per body
+            path = xy[:, i]
+            if np.ptp(path, axis=0).max() > 0:
+                ax.plot(path[:, 0], path[:, 1], color=_hex(trail_shade(colour, 0.3)), lw=1.1,
+                        solid_capstyle="round", zorder=1.6, gid=f"{name}:{i}")
 
 
 def still_indices(n_frames: int, n: int = STILL_FRAMES) -> np.ndarray:
@@ -99,10 +133,11 @@ def _grid_panel(ax, env, h: HostTrajectory, k: int) -> None:
                                  zorder=3, gid=f"mouse:{m}" if on else f"caught:{m}"))
             if not on:
                 ax.plot([x], [y + 0.2 * s], marker="x", color="black", ms=4, mew=1.2, zorder=3.5)
+    _trails(ax, h, k, lambda p: np.stack([p[..., 1] + 0.5, p[..., 0] + 0.5], -1))
     for i, (x, y) in enumerate(centres):
         r = 0.3 / np.sqrt(share[i])
         ax.add_patch(Circle((x, y), r, fc=_hex(AGENT), ec=colours[i], lw=1.4, zorder=4, gid=f"agent:{i}"))
-        ax.text(x, y, str(i), color="white", ha="center", va="center", fontsize=6, zorder=4.5)
+        ax.text(x, y, str(i), color="white", ha="center", va="center", fontsize=6, zorder=4.5, gid=f"id:{i}")
     ax.set_xlim(-0.05, g + 0.05)
     ax.set_ylim(g + 0.05, -0.05)  # row 0 at the top, as in the frames
 
@@ -110,7 +145,6 @@ def _grid_panel(ax, env, h: HostTrajectory, k: int) -> None:
 def _continuous_panel(ax, env, h: HostTrajectory, k: int) -> None:
     from matplotlib.patches import Circle, Rectangle
 
-    cfg = env.cfg
     L = float(env.world_size)
     floor = Rectangle((0, 0), L, L, fc=_FLOOR, ec="black", lw=2.4, zorder=0, gid="floor")
     ax.add_patch(floor)
@@ -119,6 +153,40 @@ def _continuous_panel(ax, env, h: HostTrajectory, k: int) -> None:
             ax.add_patch(Circle((x, y), r, fc="0.62", ec="0.35", lw=0.6, zorder=0.8, gid=f"obstacle:{m}"))
     pos = np.asarray(h.agent_pos[k], np.float64)
     colours = [_hex(c) for c in component_colours(h.components[k])]
+    if swarm_style(len(pos)):
+        _swarm_panel(ax, env, h, k, pos, colours)
+    else:
+        _ranges_links_bodies(ax, env, h, k, pos, colours, floor)
+    pad = 0.06 * L
+    ax.set_xlim(-pad, L + pad)
+    ax.set_ylim(-pad, L + pad)
+
+
+def _swarm_panel(ax, env, h: HostTrajectory, k: int, pos: np.ndarray, colours: list[str]) -> None:
+    """The swarm style: links as one thin collection, every body a dot of
+    :data:`SWARM_DOT_PT` points drawn above the walls and never clipped."""
+    from matplotlib.collections import LineCollection
+
+    comm = np.asarray(h.comm[k], bool)
+    i, j = np.nonzero(np.triu(comm, 1))
+    if len(i):
+        ax.add_collection(LineCollection(np.stack([pos[i], pos[j]], 1), colors=[colours[a] for a in i],
+                                         linewidths=0.5, zorder=2, gid="links"))
+    tpos = np.asarray(h.target_pos[k], np.float64)
+    on = np.asarray(h.target_active[k], bool)
+    dot = dict(s=SWARM_DOT_PT ** 2, linewidths=0, clip_on=False, zorder=5)
+    groups = ((tpos[~on], CAUGHT, "caught"), (tpos[on], MOUSE, "mice"), (pos, AGENT, "agents"))
+    for xy, colour, name in groups:
+        if len(xy):
+            ax.scatter(xy[:, 0], xy[:, 1], c=_hex(colour), gid=name, **dot)
+
+
+def _ranges_links_bodies(ax, env, h: HostTrajectory, k: int, pos: np.ndarray, colours: list[str],
+                         floor) -> None:
+    """Ranges, links, trails, mice and agents (ids up to :data:`LABELS_UP_TO`) of one panel."""
+    from matplotlib.patches import Circle
+
+    cfg = env.cfg
     for i, (p, c) in enumerate(zip(pos, colours, strict=True)):
         if env.obs_radius > 0:
             disc = ax.add_patch(Circle(p, float(env.obs_radius), fc=c, alpha=0.13, lw=0, zorder=1,
@@ -132,6 +200,7 @@ def _continuous_panel(ax, env, h: HostTrajectory, k: int) -> None:
     for i, j in zip(*np.nonzero(np.triu(comm, 1)), strict=True):
         ax.plot(*zip(pos[i], pos[j], strict=True), color=colours[i], lw=2.4, solid_capstyle="round", zorder=2,
                 gid=f"link:{i}-{j}")
+    _trails(ax, h, k, lambda p: np.asarray(p, np.float64))
     mr = float(getattr(cfg, "mouse_radius", 0.08))
     tpos = np.asarray(h.target_pos[k], np.float64)
     for m, (p, on) in enumerate(zip(tpos, h.target_active[k], strict=True)):
@@ -140,12 +209,12 @@ def _continuous_panel(ax, env, h: HostTrajectory, k: int) -> None:
         if not on:
             ax.plot([p[0]], [p[1]], marker="x", color="black", ms=4, mew=1.2, zorder=3.5)
     cr = float(getattr(cfg, "cat_radius", 0.1))
+    ids = len(pos) <= LABELS_UP_TO
     for i, (p, c) in enumerate(zip(pos, colours, strict=True)):
-        ax.add_patch(Circle(p, cr, fc=_hex(AGENT), ec=c, lw=1.2, zorder=4, gid=f"agent:{i}"))
-        ax.text(p[0], p[1], str(i), color="white", ha="center", va="center", fontsize=6, zorder=4.5)
-    pad = 0.06 * L
-    ax.set_xlim(-pad, L + pad)
-    ax.set_ylim(-pad, L + pad)
+        ax.add_patch(Circle(p, cr, fc=_hex(AGENT), ec=c, lw=1.2, zorder=4, gid=f"agent:{i}", clip_on=False))
+        if ids:
+            ax.text(p[0], p[1], str(i), color="white", ha="center", va="center", fontsize=6, zorder=4.5,
+                    gid=f"id:{i}")
 
 
 def legend_handles(env) -> list[Any]:
@@ -158,24 +227,31 @@ def legend_handles(env) -> list[Any]:
 
     inner = getattr(env, "unwrapped", env)
     grid = env.metric != "euclidean"
+    swarm = not grid and swarm_style(env.num_agents)  # what _swarm_panel draws, nothing more
     c0 = _hex(COMPONENT[0])
     dot = dict(ls="none", markersize=7, markeredgecolor="white")
-    out = [Line2D([], [], marker="o", markerfacecolor=_hex(AGENT), label="agent (id)", **dot)]
+    ids = grid or env.num_agents <= LABELS_UP_TO
+    out = [Line2D([], [], marker="o", markerfacecolor=_hex(AGENT), label="agent (id)" if ids else "agent",
+                  **dot)]
     if has_trees(inner):
         out += [Line2D([], [], marker="s", markerfacecolor=_hex(TREE), label="tree (strength)", **dot),
                 Line2D([], [], marker="s", markerfacecolor=_hex(CAUGHT), markersize=4, ls="none",
                        label="cut tree")]
     else:
         shape = "^" if grid else "o"
-        out += [Line2D([], [], marker=shape, markerfacecolor=_hex(MOUSE), label="mouse", **dot),
-                Line2D([], [], marker="x", color="black", markerfacecolor=_hex(CAUGHT), ls="none",
-                       label="caught mouse")]
+        caught = (Line2D([], [], marker="o", markerfacecolor=_hex(CAUGHT), label="caught mouse", **dot)
+                  if swarm else Line2D([], [], marker="x", color="black", markerfacecolor=_hex(CAUGHT),
+                                       ls="none", label="caught mouse"))
+        out += [Line2D([], [], marker=shape, markerfacecolor=_hex(MOUSE), label="mouse", **dot), caught]
     if getattr(getattr(inner, "cfg", None), "n_obstacles", 0):
         out.append(Patch(fc="0.62", ec="0.35", label="obstacle"))
+    if swarm:
+        return out + [Line2D([], [], color=c0, lw=0.8, label="link (colour = component)")]
     out += [Patch(fc=c0, alpha=0.25, label="observation " + ("window" if grid else "radius")),
             Line2D([], [], color=c0, lw=1.0, ls=(0, (3, 2)), label="communication " +
                    ("window" if grid else "radius")),
-            Line2D([], [], color=c0, lw=2.4, label="link (colour = component)")]
+            Line2D([], [], color=c0, lw=2.4, label="link (colour = component)"),
+            Line2D([], [], color=_hex(trail_shade(AGENT, 0.3)), lw=1.1, label=f"trail ({TRAIL_STEPS} steps)")]
     return out
 
 
