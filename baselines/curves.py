@@ -195,11 +195,15 @@ def write_comparison(run_dirs: list[str | Path], out: str | Path, labels: list[s
 def reference_line(run_dir: Path, eval_obj: dict[str, Any] | None = None) -> str | None:
     """One line putting a run's final team return beside its scripted references.
 
-    ``"team return 12.3 IQM [10.1, 14.0]; scripted on evaluation key set 0 (100 episodes):
-    greedy -29.7, random -40"``, from an ``eval.json`` object (default: the
-    run's own) and the run's cached ``reference_returns.json``. None when either is
-    missing or they were evaluated from different evaluation seeds (then they are not
-    comparable on the same keys).
+    ``"team return -34.3 mean [-35.7, -32.75] (IQM -38.8); scripted means on evaluation key
+    set 0 (100 episodes): greedy -29.7, random -40: below greedy"``, from an ``eval.json``
+    object (default: the run's own) and the run's cached ``reference_returns.json``. The
+    references are mean team returns, so the run is compared by its mean and that mean's
+    95% interval (its IQM is shown too: with most episodes ending without a catch the IQM
+    sits at the no-catch return and would not compare with a mean); the verdict is "beats
+    greedy" or "below greedy" when the interval excludes greedy's mean, else "level with
+    greedy". None when either file is missing or they were evaluated from different
+    evaluation seeds (then they are not comparable on the same keys).
     """
     run_dir = Path(run_dir)
     try:
@@ -210,10 +214,14 @@ def reference_line(run_dir: Path, eval_obj: dict[str, Any] | None = None) -> str
         if int(refs["ident"]["eval_seed"]) != int(eval_obj["metadata"]["eval_seed"]):
             return None
         team, eps = refs["team_return"], int(refs["ident"]["episodes"])
-        head = (f"team return {float(tr['iqm']):.4g} IQM [{float(tr['iqm_ci95'][0]):.4g}, "
-                f"{float(tr['iqm_ci95'][1]):.4g}]")
+        lo, hi = (float(v) for v in tr["ci95"])
+        head = f"team return {float(tr['mean']):.4g} mean [{lo:.4g}, {hi:.4g}] (IQM {float(tr['iqm']):.4g})"
         tail = ", ".join(f"{k} {float(team[k]):.4g}" for k in ("greedy", "random") if k in team)
+        verdict = ""
+        if "greedy" in team:
+            g = float(team["greedy"])
+            verdict = ": " + ("beats greedy" if lo > g else "below greedy" if hi < g else "level with greedy")
     except (OSError, ValueError, KeyError, TypeError, IndexError):
         return None
     seed = int(refs["ident"]["eval_seed"])
-    return f"{head}; scripted on evaluation key set {seed} ({eps} episodes): {tail}"
+    return f"{head}; scripted means on evaluation key set {seed} ({eps} episodes): {tail}{verdict}"

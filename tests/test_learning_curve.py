@@ -147,15 +147,22 @@ def test_write_learning_curve_and_cached_reference_returns(tmp_path, monkeypatch
 
 
 def test_reference_line_puts_the_run_beside_greedy_and_random(tmp_path):
-    summary = {"team_return": {"iqm": 1.5, "iqm_ci95": [1.0, 2.0]}}
+    # The Quickstart's case: most episodes catch nothing, so the IQM sits at the no-catch
+    # return (-40) while the mean (what the references are) is -34.3.
+    summary = {"team_return": {"mean": -34.3, "ci95": [-35.7, -32.75], "iqm": -38.8,
+                               "iqm_ci95": [-40, -37.5]}}
     (tmp_path / "eval.json").write_text(json.dumps({"summary": summary, "metadata": {"eval_seed": 3}}))
     assert curves.reference_line(tmp_path) is None  # no references cached yet
     ident = {"task_config_hash": "h", "eval_seed": 3, "episodes": 100}
     (tmp_path / curves.REFERENCE_FILE).write_text(
         json.dumps({"ident": ident, "team_return": {"greedy": -29.7, "random": -40.0}}))
     line = curves.reference_line(tmp_path)
-    assert line == ("team return 1.5 IQM [1, 2]; scripted on evaluation key set 3 (100 episodes): "
-                    "greedy -29.7, random -40")
+    assert line == ("team return -34.3 mean [-35.7, -32.75] (IQM -38.8); scripted means on evaluation "
+                    "key set 3 (100 episodes): greedy -29.7, random -40: below greedy")
+    for ci, verdict in (([-29.0, -28.0], "beats greedy"), ([-31.0, -29.0], "level with greedy")):
+        better = {"summary": {"team_return": {**summary["team_return"], "ci95": ci}},
+                  "metadata": {"eval_seed": 3}}
+        assert curves.reference_line(tmp_path, better).endswith(verdict)
     # Another key set's evaluation is not put beside them.
     other = {"summary": summary, "metadata": {"eval_seed": 4}}
     assert curves.reference_line(tmp_path, other) is None
