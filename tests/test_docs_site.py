@@ -28,7 +28,7 @@ def test_docs_site_builds_strict_with_an_api_reference(tmp_path):
     # The gallery shows one figure of each kind, and every one of them is in the site.
     gallery = (tmp_path / "site" / "gallery" / "index.html").read_text(encoding="utf-8")
     for name in ("experiment-curves", "experiment-aggregate", "learning-curve", "compare", "still-continuous",
-                 "still-grid"):
+                 "still-grid", "still-swarm"):
         assert f"img/gallery/{name}.png" in gallery, name
         for ext in ("png", "svg"):
             path = tmp_path / "site" / "img" / "gallery" / f"{name}.{ext}"
