@@ -52,9 +52,18 @@ for tid in swarm_bench.task_ids():
     print("stepped", tid, tuple(ts.obs.shape))
 """
 
-def sh(cmd: list[str], cwd: Path, env: dict[str, str], timeout: float = 900) -> subprocess.CompletedProcess:
-    """Run ``cmd``; returns the completed process (never raises on a non-zero exit)."""
-    return subprocess.run(cmd, cwd=cwd, env=env, capture_output=True, text=True, timeout=timeout)
+def sh(cmd: list[str], cwd: Path, env: dict[str, str], timeout: float = 1800) -> subprocess.CompletedProcess:
+    """Run ``cmd``; returns the completed process (never raises on a non-zero exit; a
+    command past ``timeout`` seconds is killed and returns 124 with a one-line reason).
+
+    The default is 30 minutes: the check runs at low priority beside the whole test suite,
+    which keeps both cores busy for over half an hour, and on a loaded machine the install
+    alone once took more than 15 (the suite itself passed)."""
+    try:
+        return subprocess.run(cmd, cwd=cwd, env=env, capture_output=True, text=True, timeout=timeout)
+    except subprocess.TimeoutExpired as e:
+        out = e.stdout.decode(errors="replace") if isinstance(e.stdout, bytes) else (e.stdout or "")
+        return subprocess.CompletedProcess(cmd, 124, out, f"timed out after {timeout:.0f} s: {' '.join(cmd)}")
 
 
 def normalise(name: str) -> str:
