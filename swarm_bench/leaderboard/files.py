@@ -41,13 +41,13 @@ _PARAMS_FILE_RE = re.compile(schema_mod.PARAMS_FILE_PATTERN)
 _TASK_DIR_RE = re.compile(schema_mod.TASK_ID_PATTERN)
 
 
-
 def _refused_link(probs: Problems, rel: str, st: os.stat_result, fix: str) -> bool:
     """Report ``rel`` when its ``lstat`` is a symbolic link (folders and files alike); True if so."""
     if not stat.S_ISLNK(st.st_mode):
         return False
     probs.add(rel, "is a symbolic link (it may point outside the submission folder)", fix)
     return True
+
 
 def limit_of(rel: str) -> int:
     """The size limit (bytes) of the file ``rel`` of a submission folder (read at call time)."""
@@ -96,8 +96,8 @@ def scan_folder(root: Path, probs: Problems) -> Scan:
             rel = rel_dir + name
             st = os.lstat(os.path.join(dirpath, name))
             if _refused_link(probs, rel, st, "replace the link by a real folder holding the files"):
-                pass
-            elif rel == "params" or (rel_dir == "params/" and _TASK_DIR_RE.match(name)):
+                continue
+            if rel == "params" or (rel_dir == "params/" and _TASK_DIR_RE.match(name)):
                 keep.append(name)
             else:
                 probs.add(rel + "/", "folder not allowed in a submission",

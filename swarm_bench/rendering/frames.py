@@ -118,6 +118,16 @@ def _prep_fn(env):
     return fn
 
 
+def episode_starts(t: np.ndarray) -> np.ndarray:
+    """``[T]`` index of the first frame of each frame's episode (a new one starts where the
+    step counter ``t`` does not increase: a reset, or the next of ``--episodes``)."""
+    t = np.asarray(t)
+    starts = np.zeros(len(t), np.int64)
+    for k in range(1, len(t)):  # host-side, once per trajectory
+        starts[k] = starts[k - 1] if t[k] > t[k - 1] else k
+    return starts
+
+
 def team_returns(t: np.ndarray, rewards) -> np.ndarray:
     """``[T]`` team return so far at each frame; restarts where ``t`` drops (a new episode).
 
@@ -130,24 +140,15 @@ def team_returns(t: np.ndarray, rewards) -> np.ndarray:
     if r.ndim != 2 or r.shape[0] != len(t):
         raise ValueError(f"rewards must be [T, n_agents] with T = {len(t)} frames, got shape {r.shape}")
     team = r.sum(1)
+    starts = episode_starts(t)
     out = np.empty(len(t))
     acc = 0.0
     for k in range(len(t)):  # host-side running sum with episode restarts
-        if k > 0 and t[k] <= t[k - 1]:
+        if starts[k] == k:
             acc = 0.0
         acc += team[k]
         out[k] = acc
     return out
-
-
-def episode_starts(t: np.ndarray) -> np.ndarray:
-    """``[T]`` index of the first frame of each frame's episode (a new one starts where the
-    step counter ``t`` does not increase: a reset, or the next of ``--episodes``)."""
-    t = np.asarray(t)
-    starts = np.zeros(len(t), np.int64)
-    for k in range(1, len(t)):  # host-side, once per trajectory
-        starts[k] = starts[k - 1] if t[k] > t[k - 1] else k
-    return starts
 
 
 def trail_window(starts: np.ndarray, k: int, steps: int = TRAIL_STEPS) -> slice:
